@@ -181,14 +181,29 @@ void hierarchical_check(benchmark::State& state, const std::vector<jl::limits::J
   std::size_t i = 0;
   for (auto _ : state) {
     const std::size_t k = i++ & 4095;
-    benchmark::DoNotOptimize(shoulder.evaluate(shoulders[k]));
-    benchmark::DoNotOptimize(elbow.evaluate(shoulders[k], elbows[k], &own));
+    benchmark::DoNotOptimize(elbow.evaluate(shoulders[k], elbows[k], &own, &shoulder));
   }
   annotate_arm(state, f);
 }
 
 void BM_HierarchicalCheck(benchmark::State& state) {
   hierarchical_check(state, arm_fixture().shoulders, arm_fixture().elbows);
+}
+
+// The same as two calls (the shoulder, then the elbow with its own limit): what the lookups'
+// interleaving in one call saves.
+void BM_HierarchicalCheckTwoCalls(benchmark::State& state) {
+  const ArmFixture& f = arm_fixture();
+  const jl::limits::JointLimit& shoulder = f.model.at("shoulder");
+  const jl::limits::Coupling& elbow = *f.model.coupling_of("elbow");
+  const jl::limits::JointLimit& own = f.model.at("elbow");
+  std::size_t i = 0;
+  for (auto _ : state) {
+    const std::size_t k = i++ & 4095;
+    benchmark::DoNotOptimize(shoulder.evaluate(f.shoulders[k]));
+    benchmark::DoNotOptimize(elbow.evaluate(f.shoulders[k], f.elbows[k], &own));
+  }
+  annotate_arm(state, f);
 }
 
 // The same along a path (coherent queries, as a tracker makes them).
@@ -231,6 +246,7 @@ BENCHMARK(BM_FieldValueGradientIndexed);
 BENCHMARK(BM_FieldValueGradientNaive);
 BENCHMARK(BM_JointEvaluateQuaternion);
 BENCHMARK(BM_HierarchicalCheck);
+BENCHMARK(BM_HierarchicalCheckTwoCalls);
 BENCHMARK(BM_HierarchicalCheckPath);
 BENCHMARK(BM_HierarchicalValue);
 BENCHMARK(BM_CheckTableBatch)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);

@@ -140,60 +140,87 @@ void ImplicitField<D>::build_index() {
 }
 
 template <int D>
+template <bool kWithGradient, class Get>
+inline void ImplicitField<D>::accumulate(std::size_t n, Get get, const Point& p, double& value, Point& grad) const {
+  // Local sums (kept in registers: accumulating through the output references would chain
+  // every primitive's store to the next one's load).
+  double v = 0.0;
+  Point g = Point::Zero();
+  for (std::size_t i = 0; i < n; ++i) {
+    const Primitive& prim = get(i);
+    Point diff;
+    double d2 = 0.0;
+    for (int a = 0; a < D; ++a) {
+      diff[a] = p[a] - prim.c[a];
+      d2 += diff[a] * diff[a];
+    }
+    if (d2 >= prim.r2) continue;
+    const double d = std::sqrt(d2);
+    double df = 0.0;
+    if (d <= prim.e) {
+      v += prim.k * (prim.e - d) + 1.0;
+      df = -prim.k;
+    } else {
+      const double t = prim.k * (d - prim.e) - 2.0;
+      v += 0.25 * t * t;
+      df = 0.5 * prim.k * t;
+    }
+    if constexpr (kWithGradient) {
+      if (d > 0.0) g += (df / d) * diff;
+    }
+  }
+  value += v;
+  if constexpr (kWithGradient) grad += g;
+}
+
+template <int D>
+ImplicitField<D>::Lookup::Lookup(const ImplicitField& field, const Point& p) : field_(&field), p_(p) {
+  std::int64_t lin = 0;
+  for (int a = D - 1; a >= 0; --a) {
+    const double t = (p[a] - field.lo_[a]) * field.inv_h_;
+    if (!(t >= 0.0) || t >= static_cast<double>(field.dims_[a])) return;
+    lin = lin * field.dims_[a] + static_cast<std::int64_t>(t);
+  }
+  cell_ = lin;
+  __builtin_prefetch(field.offsets_.data() + lin);
+}
+
+template <int D>
+void ImplicitField<D>::Lookup::range() {
+  if (ranged_) return;
+  ranged_ = true;
+  if (cell_ < 0) return;
+  begin_ = field_->offsets_[static_cast<std::size_t>(cell_)];
+  end_ = field_->offsets_[static_cast<std::size_t>(cell_) + 1];
+  if (begin_ < end_) __builtin_prefetch(field_->entries_.data() + begin_);
+}
+
+template <int D>
+void ImplicitField<D>::Lookup::gather() const {
+  if (!ranged_) return;
+  for (std::uint32_t i = begin_; i < end_; ++i) __builtin_prefetch(field_->primitives_.data() + field_->entries_[i]);
+}
+
+template <int D>
 template <bool kWithGradient>
-inline void ImplicitField<D>::accumulate(const Primitive& prim, const Point& p, double& value,
-                                         Point& grad) const {
-  Point diff;
-  double d2 = 0.0;
-  for (int a = 0; a < D; ++a) {
-    diff[a] = p[a] - prim.c[a];
-    d2 += diff[a] * diff[a];
-  }
-  if (d2 >= prim.r2) return;
-  const double d = std::sqrt(d2);
-  double df = 0.0;
-  if (d <= prim.e) {
-    value += prim.k * (prim.e - d) + 1.0;
-    df = -prim.k;
-  } else {
-    const double t = prim.k * (d - prim.e) - 2.0;
-    value += 0.25 * t * t;
-    df = 0.5 * prim.k * t;
-  }
-  if constexpr (kWithGradient) {
-    if (d > 0.0) grad += (df / d) * diff;
-  }
+FieldSample<D> ImplicitField<D>::Lookup::sum() {
+  range();
+  FieldSample<D> s;
+  const ImplicitField& f = *field_;
+  const std::uint32_t* list = f.entries_.data() + begin_;
+  f.template accumulate<kWithGradient>(end_ - begin_, [&](std::size_t i) -> const Primitive& { return f.primitives_[list[i]]; }, p_,
+                                       s.value, s.gradient);
+  return s;
 }
 
 template <int D>
 double ImplicitField<D>::value(const Point& p) const {
-  double v = 0.0;
-  Point g = Point::Zero();
-  std::int64_t lin = 0;
-  for (int a = D - 1; a >= 0; --a) {
-    const double t = (p[a] - lo_[a]) * inv_h_;
-    if (!(t >= 0.0) || t >= static_cast<double>(dims_[a])) return 0.0;
-    lin = lin * dims_[a] + static_cast<std::int64_t>(t);
-  }
-  const std::uint32_t b = offsets_[static_cast<std::size_t>(lin)];
-  const std::uint32_t e = offsets_[static_cast<std::size_t>(lin) + 1];
-  for (std::uint32_t i = b; i < e; ++i) accumulate<false>(primitives_[entries_[i]], p, v, g);
-  return v;
+  return Lookup(*this, p).template sum<false>().value;
 }
 
 template <int D>
 FieldSample<D> ImplicitField<D>::evaluate(const Point& p) const {
-  FieldSample<D> s;
-  std::int64_t lin = 0;
-  for (int a = D - 1; a >= 0; --a) {
-    const double t = (p[a] - lo_[a]) * inv_h_;
-    if (!(t >= 0.0) || t >= static_cast<double>(dims_[a])) return s;
-    lin = lin * dims_[a] + static_cast<std::int64_t>(t);
-  }
-  const std::uint32_t b = offsets_[static_cast<std::size_t>(lin)];
-  const std::uint32_t e = offsets_[static_cast<std::size_t>(lin) + 1];
-  for (std::uint32_t i = b; i < e; ++i) accumulate<true>(primitives_[entries_[i]], p, s.value, s.gradient);
-  return s;
+  return Lookup(*this, p).template sum<true>();
 }
 
 template <int D>
@@ -201,59 +228,25 @@ template <bool kWithGradient>
 void ImplicitField<D>::evaluate_many(std::span<const ImplicitField* const> fields, const Point& p, FieldSample<D>* out) {
   constexpr std::size_t kMax = 16;
   const std::size_t n = std::min(fields.size(), kMax);
-  std::int64_t cell[kMax];
-  // Stage 1: each field's cell, and a prefetch of its offsets.
-  for (std::size_t f = 0; f < n; ++f) {
-    out[f] = FieldSample<D>{};
-    const ImplicitField& fld = *fields[f];
-    std::int64_t lin = 0;
-    for (int a = D - 1; a >= 0; --a) {
-      const double t = (p[a] - fld.lo_[a]) * fld.inv_h_;
-      if (!(t >= 0.0) || t >= static_cast<double>(fld.dims_[a])) {
-        lin = -1;
-        break;
-      }
-      lin = lin * fld.dims_[a] + static_cast<std::int64_t>(t);
-    }
-    cell[f] = lin;
-    if (lin >= 0) __builtin_prefetch(fld.offsets_.data() + lin);
-  }
-  // Stage 2: the entry ranges, and a prefetch of the entries.
-  std::uint32_t b[kMax], e[kMax];
-  for (std::size_t f = 0; f < n; ++f) {
-    b[f] = e[f] = 0;
-    if (cell[f] < 0) continue;
-    const ImplicitField& fld = *fields[f];
-    b[f] = fld.offsets_[static_cast<std::size_t>(cell[f])];
-    e[f] = fld.offsets_[static_cast<std::size_t>(cell[f]) + 1];
-    if (b[f] < e[f]) __builtin_prefetch(fld.entries_.data() + b[f]);
-  }
-  // Stage 3: a prefetch of the primitives.
-  for (std::size_t f = 0; f < n; ++f) {
-    const ImplicitField& fld = *fields[f];
-    for (std::uint32_t i = b[f]; i < e[f]; ++i) __builtin_prefetch(fld.primitives_.data() + fld.entries_[i]);
-  }
-  // Stage 4: the sums.
-  for (std::size_t f = 0; f < n; ++f) {
-    const ImplicitField& fld = *fields[f];
-    for (std::uint32_t i = b[f]; i < e[f]; ++i) {
-      fld.template accumulate<kWithGradient>(fld.primitives_[fld.entries_[i]], p, out[f].value, out[f].gradient);
-    }
-  }
+  std::array<Lookup, kMax> q;
+  for (std::size_t f = 0; f < n; ++f) q[f] = Lookup(*fields[f], p);
+  for (std::size_t f = 0; f < n; ++f) q[f].range();
+  for (std::size_t f = 0; f < n; ++f) q[f].gather();
+  for (std::size_t f = 0; f < n; ++f) out[f] = q[f].template sum<kWithGradient>();
 }
 
 template <int D>
 double ImplicitField<D>::value_naive(const Point& p) const {
   double v = 0.0;
   Point g = Point::Zero();
-  for (const Primitive& prim : primitives_) accumulate<false>(prim, p, v, g);
+  accumulate<false>(primitives_.size(), [&](std::size_t i) -> const Primitive& { return primitives_[i]; }, p, v, g);
   return v;
 }
 
 template <int D>
 FieldSample<D> ImplicitField<D>::evaluate_naive(const Point& p) const {
   FieldSample<D> s;
-  for (const Primitive& prim : primitives_) accumulate<true>(prim, p, s.value, s.gradient);
+  accumulate<true>(primitives_.size(), [&](std::size_t i) -> const Primitive& { return primitives_[i]; }, p, s.value, s.gradient);
   return s;
 }
 
@@ -268,6 +261,10 @@ ImplicitField<D> ImplicitField<D>::learn(std::span<const Point> samples, const V
 
 template class ImplicitField<2>;
 template class ImplicitField<3>;
+template FieldSample<2> ImplicitField<2>::Lookup::sum<true>();
+template FieldSample<2> ImplicitField<2>::Lookup::sum<false>();
+template FieldSample<3> ImplicitField<3>::Lookup::sum<true>();
+template FieldSample<3> ImplicitField<3>::Lookup::sum<false>();
 template void ImplicitField<2>::evaluate_many<true>(std::span<const ImplicitField<2>* const>, const Point&, FieldSample<2>*);
 template void ImplicitField<2>::evaluate_many<false>(std::span<const ImplicitField<2>* const>, const Point&, FieldSample<2>*);
 template void ImplicitField<3>::evaluate_many<true>(std::span<const ImplicitField<3>* const>, const Point&, FieldSample<3>*);

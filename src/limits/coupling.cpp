@@ -17,7 +17,7 @@ namespace {
 constexpr std::int64_t kMaxNodes = std::int64_t{1} << 24;
 // Fraction of the distance between neighbouring keyframe centres, on each side of a centre,
 // where that keyframe alone holds (docs/hierarchy.md): transitions take the middle half.
-constexpr double kPlateau = 0.25;
+constexpr double kPlateau = 1.0 / 3.0;
 
 // Integer cell of a point at one depth, packed into one 64-bit key (21 bits per axis, offset so
 // that the one ring of cells below the data's minimum is non-negative).
@@ -302,7 +302,8 @@ const Keyframe& Coupling::keyframe_at(const JointPose& parent) const {
 }
 
 template <bool kGradient>
-void Coupling::blend(const JointPose& parent, const JointPose& child, const JointLimit* own, CoupledEvaluation& out) const {
+void Coupling::blend(const JointPose& parent, const JointPose& child, const JointLimit* own, const JointLimit* parent_limit,
+                     CoupledEvaluation& out) const {
   check_pose(parent, parent_dof_, parent_);
   check_pose(child, child_dof(), this->child());
   Eigen::Quaterniond qc = Eigen::Quaterniond::Identity();
@@ -314,6 +315,14 @@ void Coupling::blend(const JointPose& parent, const JointPose& child, const Join
     x = parent.point();
   }
   if (!x.allFinite()) throw InvalidInputError("coupling: non-finite pose of joint '" + parent_ + "'");
+  // The parent's own field lookup starts first: its cache misses then overlap the weights'
+  // arithmetic and the keyframes' lookups.
+  const field::Field3* parent_f3 = parent_limit != nullptr ? parent_limit->as_field3() : nullptr;
+  const field::Field2* parent_f2 = parent_limit != nullptr ? parent_limit->as_field2() : nullptr;
+  field::Field3::Lookup parent_q3;
+  field::Field2::Lookup parent_q2;
+  if (parent_f3 != nullptr) parent_q3 = field::Field3::Lookup(*parent_f3, x);
+  if (parent_f2 != nullptr) parent_q2 = field::Field2::Lookup(*parent_f2, x.head<2>());
   // Per used axis, the one or two lattice offsets with a non-zero plateau-smoothstep weight
   // (constant within kPlateau of a centre, C¹ transition between), their weights and the
   // weights' derivatives.
@@ -406,7 +415,16 @@ void Coupling::blend(const JointPose& parent, const JointPose& child, const Join
     }
     const std::size_t batch = static_cast<std::size_t>(distinct) + (own_field != nullptr ? 1 : 0);
     if (own_field != nullptr) fields[static_cast<std::size_t>(distinct)] = own_field;
-    Field::template evaluate_many<kGradient>(std::span<const Field* const>(fields.data(), batch), point, samples.data());
+    // The stages of every lookup, the parent's among them (field::ImplicitField::Lookup).
+    std::array<typename Field::Lookup, 9> lookups;
+    for (std::size_t f = 0; f < batch; ++f) lookups[f] = typename Field::Lookup(*fields[f], point);
+    parent_q3.range();
+    parent_q2.range();
+    for (std::size_t f = 0; f < batch; ++f) lookups[f].range();
+    parent_q3.gather();
+    parent_q2.gather();
+    for (std::size_t f = 0; f < batch; ++f) lookups[f].gather();
+    for (std::size_t f = 0; f < batch; ++f) samples[f] = lookups[f].template sum<kGradient>();
     if (own_field != nullptr) own_sample = samples[static_cast<std::size_t>(distinct)];
     Eigen::Matrix<double, D, 1> g = Eigen::Matrix<double, D, 1>::Zero();
     for (int slot = 0; slot < distinct; ++slot) {
@@ -419,26 +437,18 @@ void Coupling::blend(const JointPose& parent, const JointPose& child, const Join
     }
     return g;
   };
-  auto own_result = [&](double value, const Eigen::Vector3d& gradient) {
-    JointEvaluation e;
-    e.value = value;
-    e.iso = own->iso();
-    e.valid = value >= e.iso;
-    e.gradient = gradient;
-    out.own = e;
-  };
   if (root.kind() == JointKind::kEulerField) {
     field::FieldSample<2> own_sample;
     const Eigen::Vector2d g = blend_fields(std::type_identity<field::Field2>{}, child.angles, own_sample);
     if constexpr (kGradient) out.child.gradient.head<2>() = g;
-    if (own != nullptr && own->as_field2() != nullptr) own_result(own_sample.value, Eigen::Vector3d(own_sample.gradient[0], own_sample.gradient[1], 0.0));
+    if (own != nullptr && own->as_field2() != nullptr) out.own = own->from_sample(own_sample);
   } else if (root.kind() == JointKind::kQuaternionField) {
     const Eigen::Quaterniond qch = rotation::canonicalize(child.rotation);
     field::FieldSample<3> own_sample;
     const Eigen::Vector3d g = blend_fields(std::type_identity<field::Field3>{}, Eigen::Vector3d(qch.vec()), own_sample);
     const Eigen::Matrix3d jt = rotation::embed_jacobian(qch).transpose();
     if constexpr (kGradient) out.child.gradient = jt * g;
-    if (own != nullptr && own->as_field3() != nullptr) own_result(own_sample.value, jt * own_sample.gradient);
+    if (own != nullptr && own->as_field3() != nullptr) out.own = own->from_sample(own_sample, qch);
   } else {
     for (int slot = 0; slot < distinct; ++slot) {
       const double weight = w[static_cast<std::size_t>(slot)];
@@ -454,6 +464,13 @@ void Coupling::blend(const JointPose& parent, const JointPose& child, const Join
     }
   }
   if (own != nullptr && !out.own) out.own = own->evaluate(child);
+  if (parent_f3 != nullptr) {
+    out.parent = parent_limit->from_sample(parent_q3.template sum<kGradient>(), qc);
+  } else if (parent_f2 != nullptr) {
+    out.parent = parent_limit->from_sample(parent_q2.template sum<kGradient>());
+  } else if (parent_limit != nullptr) {
+    out.parent = parent_limit->evaluate(parent);
+  }
   out.keyframes = used;
   out.child.valid = out.child.value >= out.child.iso;
   if constexpr (kGradient) {
@@ -461,23 +478,28 @@ void Coupling::blend(const JointPose& parent, const JointPose& child, const Join
   }
 }
 
-CoupledEvaluation Coupling::evaluate(const JointPose& parent, const JointPose& child, const JointLimit* own) const {
-  check_own(own);
+CoupledEvaluation Coupling::evaluate(const JointPose& parent, const JointPose& child, const JointLimit* own,
+                                     const JointLimit* parent_limit) const {
+  check_limits(own, parent_limit);
   CoupledEvaluation out;
-  blend<true>(parent, child, own, out);
+  blend<true>(parent, child, own, parent_limit, out);
   return out;
 }
 
-void Coupling::check_own(const JointLimit* own) const {
+void Coupling::check_limits(const JointLimit* own, const JointLimit* parent_limit) const {
   if (own != nullptr && (own->dof() != child_dof() || own->name() != child())) {
     throw InvalidInputError("coupling " + parent_ + " -> " + child() + ": the own limit given is joint '" + own->name() + "'");
+  }
+  if (parent_limit != nullptr && (parent_limit->dof() != parent_dof_ || parent_limit->name() != parent_)) {
+    throw InvalidInputError("coupling " + parent_ + " -> " + child() + ": the parent limit given is joint '" +
+                            parent_limit->name() + "'");
   }
 }
 
 double Coupling::value(const JointPose& parent, const JointPose& child, const JointLimit* own, double* own_value) const {
-  check_own(own);
+  check_limits(own, nullptr);
   CoupledEvaluation out;
-  blend<false>(parent, child, own, out);
+  blend<false>(parent, child, own, nullptr, out);
   if (own_value != nullptr && out.own) *own_value = out.own->value;
   return out.child.value;
 }

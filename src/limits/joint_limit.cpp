@@ -90,12 +90,25 @@ JointEvaluation JointLimit::evaluate(const Eigen::Quaterniond& q) const {
                             " DOF; evaluate it with angles, not a quaternion");
   }
   const Eigen::Quaterniond qc = rotation::canonicalize(q);
-  const field::FieldSample<3> s = f->evaluate(qc.vec());
+  return from_sample(f->evaluate(qc.vec()), qc);
+}
+
+JointEvaluation JointLimit::from_sample(const field::FieldSample<3>& s, const Eigen::Quaterniond& canonical) const {
   JointEvaluation out;
   out.value = s.value;
-  out.iso = f->params().iso;
+  out.iso = iso();
   out.valid = s.value >= out.iso;
-  out.gradient = rotation::embed_jacobian(qc).transpose() * s.gradient;
+  // ∂F/∂δ for q' = q ⊗ exp(δ): the embedding's Jacobian maps the tangent step to (qx, qy, qz).
+  out.gradient = rotation::embed_jacobian(canonical).transpose() * s.gradient;
+  return out;
+}
+
+JointEvaluation JointLimit::from_sample(const field::FieldSample<2>& s) const {
+  JointEvaluation out;
+  out.value = s.value;
+  out.iso = iso();
+  out.valid = s.value >= out.iso;
+  out.gradient.head<2>() = s.gradient;
   return out;
 }
 
@@ -115,11 +128,7 @@ JointEvaluation JointLimit::evaluate_angles(const Eigen::Ref<const Eigen::Vector
     out.iso = 0.0;
     out.gradient[0] = lo <= hi ? 1.0 : -1.0;
   } else {
-    const field::Field2& f = std::get<field::Field2>(data_);
-    const field::FieldSample<2> s = f.evaluate(Eigen::Vector2d(a[0], a[1]));
-    out.value = s.value;
-    out.iso = f.params().iso;
-    out.gradient.head<2>() = s.gradient;
+    return from_sample(std::get<field::Field2>(data_).evaluate(Eigen::Vector2d(a[0], a[1])));
   }
   out.valid = out.value >= out.iso;
   return out;

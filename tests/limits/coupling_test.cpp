@@ -243,6 +243,14 @@ TEST(Coupling, ChainsOfThreeJointsAndCyclesAreRefused) {
   EXPECT_FALSE(cw.evaluate(supinated, JointPose::of_angle(0.0)).child.valid);
   EXPECT_TRUE(cw.evaluate(supinated, JointPose::of_angle(0.8)).child.valid);
   EXPECT_TRUE(model.at("wrist").evaluate(JointPose::of_angle(0.0)).valid);  // marginal accepts
+  // A 2-DOF parent's limit joins the batch too (a 2-D field lookup).
+  for (const JointPose& elbow : {pronated, supinated, JointPose::of_angles(170 * kDeg, 0.0)}) {
+    const auto all = cw.evaluate(elbow, JointPose::of_angle(0.3), &model.at("wrist"), &model.at("elbow"));
+    const auto pe = model.at("elbow").evaluate(elbow);
+    ASSERT_TRUE(all.parent.has_value());
+    EXPECT_EQ(all.parent->value, pe.value);
+    EXPECT_NEAR((all.parent->gradient - pe.gradient).norm(), 0.0, 1e-12);
+  }
   // The frame check walks the chain.
   const std::vector<std::string> names{"shoulder", "elbow", "wrist"};
   const std::vector<std::optional<JointPose>> frame{JointPose::of_rotation(shoulder(30, 90, 0)), supinated,
@@ -304,10 +312,11 @@ TEST(Coupling, BadArgumentsAreTypedErrors) {
   EXPECT_THROW((void)jl::limits::Coupling::from_parts("shoulder", 3, l, {0}, {}, {}), jl::InvalidInputError);
 }
 
-TEST(Coupling, OwnLimitEvaluatedInTheSameBatchMatchesItsOwnEvaluation) {
+TEST(Coupling, OwnAndParentLimitsEvaluatedInTheSameBatchMatchTheirOwnEvaluations) {
   const auto& model = coupled_model();
   const auto& c = *model.coupling_of("elbow");
   const auto& own = model.at("elbow");
+  const auto& shoulder = model.at("shoulder");
   const jl::synthetic::SyntheticArm arm;
   std::mt19937_64 rng(21);
   for (int i = 0; i < 300; ++i) {
@@ -323,10 +332,26 @@ TEST(Coupling, OwnLimitEvaluatedInTheSameBatchMatchesItsOwnEvaluation) {
     EXPECT_NEAR((both.own->gradient - o.gradient).norm(), 0.0, 1e-12);
     EXPECT_EQ(both.child.value, alone.child.value);
     EXPECT_FALSE(alone.own.has_value());
+    EXPECT_FALSE(both.parent.has_value());
+    // With the parent's limit as well: the whole pair in one call.
+    const auto all = c.evaluate(s, e, &own, &shoulder);
+    const auto ps = shoulder.evaluate(s);
+    ASSERT_TRUE(all.parent.has_value());
+    EXPECT_EQ(all.parent->value, ps.value);
+    EXPECT_EQ(all.parent->valid, ps.valid);
+    EXPECT_EQ(all.parent->iso, ps.iso);
+    EXPECT_NEAR((all.parent->gradient - ps.gradient).norm(), 0.0, 1e-12);
+    EXPECT_EQ(all.child.value, alone.child.value);
+    EXPECT_NEAR((all.child.gradient - alone.child.gradient).norm(), 0.0, 1e-12);
+    EXPECT_NEAR((all.parent_gradient - alone.parent_gradient).norm(), 0.0, 1e-12);
+    EXPECT_EQ(all.own->value, o.value);
     double own_value = -1.0;
     EXPECT_EQ(c.value(s, e, &own, &own_value), alone.child.value);
     EXPECT_EQ(own_value, o.value);
   }
   EXPECT_THROW((void)c.evaluate(JointPose::of_rotation(Eigen::Quaterniond::Identity()), JointPose::of_angles(0, 0), &model.at("shoulder")),
+               jl::InvalidInputError);
+  // A parent limit of another joint is refused.
+  EXPECT_THROW((void)c.evaluate(JointPose::of_rotation(Eigen::Quaterniond::Identity()), JointPose::of_angles(0, 0), &own, &own),
                jl::InvalidInputError);
 }

@@ -59,6 +59,30 @@ class ImplicitField {
   template <bool kWithGradient>
   static void evaluate_many(std::span<const ImplicitField* const> fields, const Point& p, FieldSample<D>* out);
 
+  /// One lookup split into stages, so that several lookups, of fields of any dimension, can run
+  /// interleaved and overlap their cache misses: construct every lookup (it finds the grid
+  /// cell and prefetches the cell's entry range), then call range() on each (it reads the range
+  /// and prefetches the entries), then gather() on each (it prefetches the primitives), then
+  /// sum(). Skipping range() or gather() only loses the overlap; sum() reads what it needs.
+  /// The field must outlive the lookup.
+  class Lookup {
+   public:
+    Lookup() = default;
+    Lookup(const ImplicitField& field, const Point& p);
+    void range();
+    void gather() const;
+    /// The value (and with kWithGradient the gradient, else zero) at the point.
+    template <bool kWithGradient>
+    [[nodiscard]] FieldSample<D> sum();
+
+   private:
+    const ImplicitField* field_ = nullptr;
+    Point p_ = Point::Zero();
+    std::int64_t cell_ = -1;  // −1: outside the grid (F = 0)
+    std::uint32_t begin_ = 0, end_ = 0;
+    bool ranged_ = false;
+  };
+
   /// The same sums over every primitive (reference implementation).
   [[nodiscard]] double value_naive(const Point& p) const;
   [[nodiscard]] FieldSample<D> evaluate_naive(const Point& p) const;
@@ -81,8 +105,9 @@ class ImplicitField {
     double e;
     double k;
   };
-  template <bool kWithGradient>
-  void accumulate(const Primitive& prim, const Point& p, double& value, Point& grad) const;
+  // Adds Σ f and Σ ∇f over the n primitives get(0) … get(n − 1).
+  template <bool kWithGradient, class Get>
+  void accumulate(std::size_t n, Get get, const Point& p, double& value, Point& grad) const;
   void build_index();
 
   std::vector<Voxel<D>> voxels_;

@@ -90,6 +90,9 @@ struct CoupledEvaluation {
   int keyframes = 0;  ///< distinct keyframe limits blended (1 … 2^parent dof)
   /// The child's own limit at the same pose, when one was passed to evaluate().
   std::optional<JointEvaluation> own;
+  /// The parent's own limit at the parent pose, when one was passed to evaluate() (equal to
+  /// parent_limit.evaluate(parent)).
+  std::optional<JointEvaluation> parent;
 };
 
 /// What learning a coupling did.
@@ -138,11 +141,14 @@ class Coupling {
   [[nodiscard]] const Keyframe& keyframe_at(const JointPose& parent) const;
 
   /// With `own` (the child joint's own limit, as in the model), its evaluation at the same pose
-  /// is returned too, its lookup batched with the keyframes' (what a hierarchical check needs).
-  /// @throws InvalidInputError if a pose has the wrong DOF or an invalid rotation, or `own` is
-  ///         not a limit of the child joint.
+  /// is returned too; with `parent_limit` (the parent joint's limit), the parent's evaluation.
+  /// Their lookups are interleaved with the keyframes' so that their cache misses overlap: with
+  /// both, this one call is a whole hierarchical check of the pair.
+  /// @throws InvalidInputError if a pose has the wrong DOF or an invalid rotation, or `own`
+  ///         (`parent_limit`) is not a limit of the child (parent) joint.
   [[nodiscard]] CoupledEvaluation evaluate(const JointPose& parent, const JointPose& child,
-                                           const JointLimit* own = nullptr) const;
+                                           const JointLimit* own = nullptr,
+                                           const JointLimit* parent_limit = nullptr) const;
   /// The conditioned child's value only (no gradients); with `own`, its value goes to *own_value.
   [[nodiscard]] double value(const JointPose& parent, const JointPose& child, const JointLimit* own = nullptr,
                              double* own_value = nullptr) const;
@@ -150,8 +156,9 @@ class Coupling {
  private:
   Coupling() = default;
   template <bool kGradient>
-  void blend(const JointPose& parent, const JointPose& child, const JointLimit* own, CoupledEvaluation& out) const;
-  void check_own(const JointLimit* own) const;
+  void blend(const JointPose& parent, const JointPose& child, const JointLimit* own, const JointLimit* parent_limit,
+             CoupledEvaluation& out) const;
+  void check_limits(const JointLimit* own, const JointLimit* parent_limit) const;
   std::string parent_;
   int parent_dof_ = 0;
   KeyframeLattice lattice_;

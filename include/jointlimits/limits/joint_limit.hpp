@@ -96,6 +96,13 @@ class JointLimit {
   /// The value alone (no gradient), as evaluate(pose).value.
   [[nodiscard]] double value(const JointPose& pose) const;
 
+  /// The evaluation assembled from field samples the caller took itself (callers that batch
+  /// several fields' lookups, limits::Coupling): a 3-DOF joint's sample at canonical.vec(),
+  /// where canonical = rotation::canonicalize(q), or a 2-DOF joint's sample at its angles.
+  /// Equal to evaluate() at the same pose.
+  [[nodiscard]] JointEvaluation from_sample(const field::FieldSample<3>& s, const Eigen::Quaterniond& canonical) const;
+  [[nodiscard]] JointEvaluation from_sample(const field::FieldSample<2>& s) const;
+
   /// Metadata of how the joint was learned (stored in the model file, not used in queries).
   field::VoxelReport learning;
 
