@@ -9,6 +9,7 @@ packages=(
   libeigen3-dev libcli11-dev nlohmann-json3-dev libnanoflann-dev
   libgtest-dev libgmock-dev googletest libbenchmark-dev
   clang-14 libclang-rt-14-dev   # libFuzzer and sanitizers for scripts/fuzz.sh
+  libnlopt-cxx-dev              # NLopt's SLSQP: an independent constrained optimum in the solver's tests (tests only)
 )
 missing=()
 for p in "${packages[@]}"; do

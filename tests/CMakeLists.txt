@@ -1,4 +1,5 @@
 find_package(GTest REQUIRED)
+find_package(NLopt REQUIRED)  # SLSQP: an independent constrained optimum in the solver's tests
 include(GoogleTest)
 
 # Every tests/<layer>/*_test.cpp joins one test binary; each TEST is its own CTest test.
@@ -6,7 +7,7 @@ file(GLOB_RECURSE JOINTLIMITS_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOU
 add_executable(jointlimits_tests ${JOINTLIMITS_TEST_SOURCES})
 target_include_directories(jointlimits_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(jointlimits_tests PRIVATE jointlimits GTest::gtest GTest::gtest_main GTest::gmock
-                      nlohmann_json::nlohmann_json)
+                      nlohmann_json::nlohmann_json NLopt::nlopt)
 target_compile_options(jointlimits_tests PRIVATE -Wall -Wextra)
 target_compile_definitions(jointlimits_tests PRIVATE
   JOINTLIMITS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -1,0 +1,387 @@
+// GCC 12 reports a false -Wmaybe-uninitialized inside Eigen 3.4's triangular matrix-vector
+// product (TriangularMatrixVector.h, instantiated by the Householder QR that JacobiSVD uses). A
+// warning's pragma state is that of the header line it points to, so the pragma has to come
+// before Eigen/Core is first included; it covers the headers only, not this file's code.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+#include "jointlimits/solver/task_priority.hpp"
+
+#include <Eigen/QR>
+#include <Eigen/SVD>
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <utility>
+
+namespace jointlimits::solver {
+namespace {
+
+using Eigen::Index;
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+
+/// Per level, per row of an inequality level: 1 when the row is active (empty for equality levels).
+using Clamped = std::vector<std::vector<char>>;
+
+bool params_finite(const SolverParams& p) {
+  return std::isfinite(p.singular_region) && std::isfinite(p.max_damping) && std::isfinite(p.min_damping) &&
+         std::isfinite(p.rank_tolerance) && std::isfinite(p.inequality_target) && std::isfinite(p.max_step) && std::isfinite(p.step_tolerance) &&
+         std::isfinite(p.task_tolerance);
+}
+
+bool well_formed(const Task& t, int n) {
+  return t.jacobian.cols() == n && t.jacobian.rows() == t.error.size() && t.jacobian.allFinite() &&
+         t.error.allFinite();
+}
+
+bool well_formed(const std::vector<const Task*>& levels, int n, const SolverParams& p) {
+  if (n < 0 || !params_finite(p)) return false;
+  return std::all_of(levels.begin(), levels.end(), [n](const Task* t) { return well_formed(*t, n); });
+}
+
+std::vector<const Task*> pointers(std::span<const Task> levels) {
+  std::vector<const Task*> out;
+  out.reserve(levels.size());
+  for (const Task& t : levels) out.push_back(&t);
+  return out;
+}
+
+/// The rows one level takes in this step and what it asks of them: J_a Δθ = target.
+struct ActiveRows {
+  MatrixXd jacobian;  // m_a × n
+  VectorXd target;    // m_a
+};
+
+/// Equality: every row, target e. Inequality: the rows the clamping loop activated, target
+/// inequality_target − g.
+ActiveRows select_rows(const Task& t, const SolverParams& p, const std::vector<char>& clamped) {
+  if (t.kind == TaskKind::kEquality) return {t.jacobian, t.error};
+  const Index m = t.error.size();
+  auto taken = [&](Index r) { return clamped[static_cast<std::size_t>(r)] != 0; };
+  Index count = 0;
+  for (Index r = 0; r < m; ++r) count += taken(r) ? 1 : 0;
+  ActiveRows out{MatrixXd(count, t.jacobian.cols()), VectorXd(count)};
+  Index k = 0;
+  for (Index r = 0; r < m; ++r) {
+    if (!taken(r)) continue;
+    out.jacobian.row(k) = t.jacobian.row(r);
+    out.target(k) = p.inequality_target - t.error(r);
+    ++k;
+  }
+  return out;
+}
+
+/// A = U Σ Vᵀ truncated to the singular values the rank-revealing pseudo-inverse keeps (σ > 0,
+/// σ ≥ tol · σ_max and σ ≥ tol). A tall A (m > n) is first reduced to its n × n triangular factor
+/// (A = Q R, Householder): R has A's singular values and right vectors, so only n × n matrices are
+/// decomposed and Q is applied reflector by reflector, never formed. (Decomposing AᵀA instead
+/// would square the condition number: an exactly projected-out direction would show up with a
+/// singular value ≈ √ε_mach · σ_max, above the default cut-off, and trigger damping.)
+class Truncated {
+ public:
+  Truncated(const MatrixXd& a, double tol) {
+    if (a.rows() == 0 || a.cols() == 0) return;
+    Eigen::JacobiSVD<MatrixXd> svd;
+    if (a.rows() > a.cols()) {
+      tall_ = true;
+      qr_.compute(a);
+      const MatrixXd r = qr_.matrixQR().topRows(a.cols()).triangularView<Eigen::Upper>();
+      svd.compute(r, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    } else {
+      svd.compute(a, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    }
+    const VectorXd& s = svd.singularValues();  // decreasing
+    const double largest = s(0);
+    Index kept = 0;
+    while (kept < s.size() && s(kept) > 0.0 && s(kept) >= tol * largest && s(kept) >= tol) ++kept;
+    sigma_ = s.head(kept);
+    v_ = svd.matrixV().leftCols(kept);
+    u_ = svd.matrixU().leftCols(kept);
+  }
+
+  [[nodiscard]] Index rank() const { return sigma_.size(); }
+  [[nodiscard]] const VectorXd& sigma() const { return sigma_; }
+  [[nodiscard]] const MatrixXd& v() const { return v_; }
+
+  /// Σ w(σ) v uᵀ r over the kept singular values, w(σ) = σ / (σ² + λ²): the damped pseudo-inverse
+  /// (λ² > 0) or the undamped one (λ² = 0, w = 1/σ) applied to r. Requires rank() > 0.
+  [[nodiscard]] VectorXd apply_pinv(const VectorXd& r, double lambda2) const {
+    VectorXd c;
+    if (tall_) {
+      const VectorXd qtr = qr_.householderQ().adjoint() * r;
+      c = u_.transpose() * qtr.head(u_.rows());
+    } else {
+      c = u_.transpose() * r;
+    }
+    for (Index k = 0; k < c.size(); ++k) {
+      const double s = sigma_(k);
+      c(k) *= lambda2 > 0.0 ? s / (s * s + lambda2) : 1.0 / s;
+    }
+    return v_ * c;
+  }
+
+ private:
+  bool tall_ = false;
+  Eigen::HouseholderQR<MatrixXd> qr_;
+  VectorXd sigma_;
+  MatrixXd v_, u_;
+};
+
+/// λ² of the damping rule for a level whose smallest kept singular value is sigma_min.
+double damping_squared(double sigma_min, const SolverParams& p) {
+  double l2 = 0.0;
+  const double eps = p.singular_region;
+  if (eps > 0.0 && sigma_min < eps) {
+    const double q = sigma_min / eps;
+    l2 = (1.0 - q * q) * p.max_damping * p.max_damping;
+  }
+  const double floor = std::max(0.0, p.min_damping);
+  return std::max(l2, floor * floor);
+}
+
+/// P ← P − V Vᵀ, symmetrised.
+void remove_from_projector(MatrixXd& projector, const MatrixXd& v) {
+  projector.noalias() -= v * v.transpose();
+  MatrixXd sym = 0.5 * (projector + projector.transpose());
+  projector.swap(sym);
+}
+
+/// A result that is not finite (an overflow from huge but finite inputs) is reported as malformed.
+StepResult checked(StepResult step) {
+  if (!step.delta.allFinite() || !step.projector.allFinite()) return {};
+  return step;
+}
+
+/// One pass of the recursive scheme with fixed active rows.
+StepResult priority_pass(const std::vector<const Task*>& levels, int n, const SolverParams& p,
+                         const Clamped& clamped) {
+  StepResult out;
+  out.delta = VectorXd::Zero(n);
+  out.projector = MatrixXd::Identity(n, n);
+  out.levels.reserve(levels.size());
+  for (std::size_t i = 0; i < levels.size(); ++i) {
+    const ActiveRows rows = select_rows(*levels[i], p, clamped[i]);
+    LevelReport rep;
+    rep.active_rows = static_cast<int>(rows.jacobian.rows());
+    if (rep.active_rows > 0) {
+      const Truncated a(rows.jacobian * out.projector, p.rank_tolerance);
+      rep.rank = static_cast<int>(a.rank());
+      if (a.rank() > 0) {
+        rep.sigma_min = a.sigma()(a.rank() - 1);
+        const double l2 = damping_squared(rep.sigma_min, p);
+        rep.damping = std::sqrt(l2);
+        out.delta += a.apply_pinv(rows.target - rows.jacobian * out.delta, l2);
+        remove_from_projector(out.projector, a.v());
+      }
+      rep.residual = (rows.target - rows.jacobian * out.delta).norm();
+    }
+    out.levels.push_back(rep);
+  }
+  return checked(std::move(out));
+}
+
+/// The paper's step with fixed active rows: Δθ = J_C^+ C + (I − J_C^+ J_C) J_d^{+λ} e_d.
+StepResult simple_pass(const ActiveRows& c, const ActiveRows& d, int n, const SolverParams& p) {
+  StepResult out;
+  out.projector = MatrixXd::Identity(n, n);
+  VectorXd dc = VectorXd::Zero(n), d0 = VectorXd::Zero(n);
+  LevelReport rc, rd;
+  rc.active_rows = static_cast<int>(c.jacobian.rows());
+  if (rc.active_rows > 0) {
+    const Truncated a(c.jacobian, p.rank_tolerance);
+    rc.rank = static_cast<int>(a.rank());
+    if (a.rank() > 0) {
+      rc.sigma_min = a.sigma()(a.rank() - 1);
+      dc = a.apply_pinv(c.target, 0.0);
+      remove_from_projector(out.projector, a.v());
+    }
+    rc.residual = (c.target - c.jacobian * dc).norm();
+  }
+  // The data level is decomposed alone (not projected): its rank, σ_min and λ are those of J_d.
+  rd.active_rows = static_cast<int>(d.jacobian.rows());
+  if (rd.active_rows > 0) {
+    const Truncated a(d.jacobian, p.rank_tolerance);
+    rd.rank = static_cast<int>(a.rank());
+    if (a.rank() > 0) {
+      rd.sigma_min = a.sigma()(a.rank() - 1);
+      const double l2 = damping_squared(rd.sigma_min, p);
+      rd.damping = std::sqrt(l2);
+      d0 = a.apply_pinv(d.target, l2);
+    }
+  }
+  out.delta = dc + out.projector * d0;
+  if (rd.active_rows > 0) rd.residual = (d.target - d.jacobian * out.delta).norm();
+  out.levels = {rc, rd};
+  return checked(std::move(out));
+}
+
+/// Clamping (Baerlocher and Boulic 2004): solves without any inequality row, then activates the
+/// inequality row whose linearised value g + J_r Δθ the step leaves farthest below the target (on
+/// the highest level that has such a row) and solves again, until the step leaves no row below
+/// the target. One row at a time, so that a row another row's activation already keeps inside is
+/// not held needlessly. Rows are only ever added: at most (number of inequality rows + 1) passes,
+/// and one pass when no inequality is in the way.
+template <class Pass>
+StepResult clamped_step(const std::vector<const Task*>& levels, const SolverParams& p, Pass&& pass) {
+  Clamped clamped(levels.size());
+  for (std::size_t i = 0; i < levels.size(); ++i) {
+    if (levels[i]->kind == TaskKind::kInequality) clamped[i].assign(static_cast<std::size_t>(levels[i]->error.size()), 0);
+  }
+  for (;;) {
+    StepResult step = pass(clamped);
+    if (step.levels.empty()) return step;  // no levels, or a non-finite result
+    // The row the step leaves farthest below the target, on the highest level that has one.
+    char* worst = nullptr;
+    for (std::size_t i = 0; i < levels.size() && worst == nullptr; ++i) {
+      const Task& t = *levels[i];
+      if (t.kind != TaskKind::kInequality) continue;
+      double lowest = p.inequality_target;
+      for (Index r = 0; r < t.error.size(); ++r) {
+        char& c = clamped[i][static_cast<std::size_t>(r)];
+        const double predicted = t.error(r) + t.jacobian.row(r).dot(step.delta);
+        if (c == 0 && predicted < lowest) {
+          lowest = predicted;
+          worst = &c;
+        }
+      }
+    }
+    if (worst == nullptr) return step;
+    *worst = 1;
+  }
+}
+
+StepResult priority_checked(const std::vector<const Task*>& levels, int n, const SolverParams& p) {
+  if (levels.empty()) return {VectorXd::Zero(n), {}, MatrixXd::Identity(n, n)};
+  return clamped_step(levels, p, [&](const Clamped& c) { return priority_pass(levels, n, p, c); });
+}
+
+/// solve()'s kSimple rule: every level but the last stacked as one constraint (its active rows,
+/// inequality rows with target inequality_target − g), the last level as data.
+StepResult stacked_simple_checked(const std::vector<const Task*>& levels, int n, const SolverParams& p) {
+  if (levels.empty()) return priority_checked(levels, n, p);
+  return clamped_step(levels, p, [&](const Clamped& clamped) {
+    std::vector<ActiveRows> parts;
+    Index m = 0;
+    for (std::size_t i = 0; i + 1 < levels.size(); ++i) {
+      parts.push_back(select_rows(*levels[i], p, clamped[i]));
+      m += parts.back().target.size();
+    }
+    ActiveRows c{MatrixXd(m, n), VectorXd(m)};
+    Index k = 0;
+    for (const ActiveRows& part : parts) {
+      c.jacobian.middleRows(k, part.target.size()) = part.jacobian;
+      c.target.segment(k, part.target.size()) = part.target;
+      k += part.target.size();
+    }
+    return simple_pass(c, select_rows(*levels.back(), p, clamped.back()), n, p);
+  });
+}
+
+bool required_met(const std::vector<Task>& levels, const SolverParams& p) {
+  for (std::size_t i = 0; i < levels.size(); ++i) {
+    const Task& t = levels[i];
+    if (t.kind == TaskKind::kInequality) {
+      if (t.error.size() > 0 && t.error.minCoeff() < -p.task_tolerance) return false;
+    } else if (i + 1 < levels.size() && t.error.norm() > p.task_tolerance) {
+      return false;
+    }
+  }
+  return true;
+}
+
+std::vector<double> unmet_of(const std::vector<Task>& levels) {
+  std::vector<double> out;
+  out.reserve(levels.size());
+  for (const Task& t : levels) {
+    if (t.kind == TaskKind::kInequality) {
+      out.push_back(t.error.size() > 0 ? std::max(0.0, -t.error.minCoeff()) : 0.0);
+    } else {
+      out.push_back(t.error.norm());
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+StepResult priority_step(std::span<const Task> levels, int n, const SolverParams& params) {
+  const std::vector<const Task*> ptrs = pointers(levels);
+  if (!well_formed(ptrs, n, params)) return {};
+  return priority_checked(ptrs, n, params);
+}
+
+StepResult simple_step(const Task& constraint, const Task& data, int n, const SolverParams& params) {
+  const std::vector<const Task*> ptrs{&constraint, &data};
+  if (!well_formed(ptrs, n, params)) return {};
+  return clamped_step(ptrs, params, [&](const Clamped& c) {
+    return simple_pass(select_rows(constraint, params, c[0]), select_rows(data, params, c[1]), n, params);
+  });
+}
+
+const char* to_string(Outcome o) {
+  switch (o) {
+    case Outcome::kConverged: return "converged";
+    case Outcome::kIterationLimit: return "iteration-limit";
+    case Outcome::kConflict: return "conflict";
+    case Outcome::kInvalidInput: return "invalid-input";
+  }
+  return "invalid-input";
+}
+
+// The loop decides on the linearisation at the current configuration before applying anything:
+// linearise → step → cap → (stop?) → apply → linearise … A step below step_tolerance is not
+// applied: the solve stops there with kConverged (every required task met) or kConflict.
+// So `iterations` counts apply() calls, and a problem that is already solved converges with
+// iterations = 0. kIterationLimit: a step at or above tolerance was computed when max_iterations
+// steps had already been applied (that step is not applied).
+// `last_step`, `levels` and `unmet` all describe the final configuration: `last_step` and
+// `levels` are those of the last step computed (the one that decided the outcome, applied or
+// not), and `unmet` comes from the linearisation that step was computed from, which is the
+// linearise() after the last apply() (no further call is needed). On kInvalidInput `unmet` is
+// empty.
+SolveResult solve(const Problem& problem, const SolverParams& params, StepRule rule) {
+  SolveResult out;
+  out.outcome = Outcome::kInvalidInput;
+  const int n = problem.dof;
+  if (n < 0 || !problem.linearise || !problem.apply || !params_finite(params)) return out;
+  std::vector<Task> levels;
+  problem.linearise(levels);
+  const std::size_t count = levels.size();
+  const double cap = std::max(0.0, params.max_step);
+  for (;;) {
+    std::vector<const Task*> ptrs = pointers(levels);
+    if (!well_formed(ptrs, n, params)) return out;
+    StepResult step = rule == StepRule::kSimple ? stacked_simple_checked(ptrs, n, params)
+                                                : priority_checked(ptrs, n, params);
+    if (step.delta.size() != n) return out;  // a non-finite step
+    double norm = step.delta.norm();
+    if (norm > cap) {  // norm > cap ≥ 0: no division by zero
+      step.delta *= cap / norm;
+      norm = step.delta.norm();
+    }
+    out.last_step = norm;
+    out.levels = std::move(step.levels);
+    if (norm < params.step_tolerance) {
+      out.outcome = required_met(levels, params) ? Outcome::kConverged : Outcome::kConflict;
+      break;
+    }
+    if (out.iterations >= params.max_iterations) {
+      out.outcome = Outcome::kIterationLimit;
+      break;
+    }
+    problem.apply(step.delta);
+    ++out.iterations;
+    problem.linearise(levels);
+    if (levels.size() != count) return out;
+  }
+  out.unmet = unmet_of(levels);
+  return out;
+}
+
+}  // namespace jointlimits::solver
