@@ -1,0 +1,114 @@
+#pragma once
+/// @file
+/// Projection onto the valid set: an impossible pose becomes a possible one close to it
+/// (docs/solver.md).
+///
+/// For one frame (the poses of some joints of a model):
+/// 1. **Valid frames come back unchanged** (bit for bit).
+/// 2. **Seeding.** Each invalid joint, parents first, is moved to a valid pose near it: towards
+///    each of its `seed_candidates` nearest primitive centres (nanoflann k-d trees over the
+///    joint's own field; a centre is always inside its own field, F ≥ iso), the first valid
+///    point of the geodesic (slerp for 3 DOF, a straight segment for angles) is found by
+///    bisection, and the nearest of those is kept. For a coupled child, candidates must also
+///    satisfy the limit conditioned on the (seeded) parent. A 1-DOF interval is clamped.
+///    The seed is needed because F and its gradient vanish outside the primitives' support.
+/// 3. **Refinement.** The task-priority solver (solver/task_priority.hpp) starts from the seed:
+///    the limits as inequality levels (solver/limit_tasks.hpp) above a data level that pulls
+///    every joint back towards its input pose (ball joints: log(q_in⁻¹ q), with the right
+///    Jacobian inverse; angles: their difference). It slides the seed along the boundary to a
+///    locally nearest valid pose.
+/// 4. **The result** is the refined pose when it is valid and not farther than the seed (summed
+///    displacement), else the seed. A frame no candidate can make valid (no seed found) comes
+///    back unchanged with made_valid = false.
+///
+/// Displacement is measured per joint: the rotation angle between input and output for 3 DOF,
+/// the Euclidean norm of the angle change otherwise (radians).
+
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "jointlimits/io/pose_table.hpp"
+#include "jointlimits/limits/model.hpp"
+#include "jointlimits/solver/limit_tasks.hpp"
+#include "jointlimits/solver/task_priority.hpp"
+
+namespace jointlimits::solver {
+
+struct ProjectionParams {
+  /// Solver settings. The defaults differ from SolverParams' in the inequality target, in field
+  /// units here (F − iso): a held row aims at 0.1, a few hundredths of a degree inside the
+  /// boundary for typical field slopes; and in the iteration budget (see docs/solver.md).
+  SolverParams solver = default_solver();
+  int seed_candidates = 4;   ///< nearest primitive centres tried per invalid joint
+  int bisection_steps = 20;  ///< per candidate geodesic
+  bool refine = true;        ///< false: return the seed (no solver)
+  StepRule rule = StepRule::kPriority;
+
+  [[nodiscard]] static SolverParams default_solver() {
+    SolverParams p;
+    p.inequality_target = 0.1;
+    p.max_iterations = 10;
+    p.max_step = 0.3;
+    p.step_tolerance = 1e-6;
+    p.task_tolerance = 1e-6;
+    p.min_damping = 1e-6;
+    return p;
+  }
+};
+
+struct FrameProjection {
+  std::vector<limits::JointPose> poses;  ///< in the order given; unchanged when was_valid
+  std::vector<double> moved;             ///< per joint, radians (see file comment)
+  bool was_valid = false;
+  bool made_valid = false;  ///< the output is valid (true when was_valid)
+  bool seeded = false;      ///< some joint needed a seed
+  bool refined = false;     ///< the solver's result was kept (else the seed, when seeded)
+  Outcome outcome = Outcome::kConverged;  ///< of the solver (kConverged when not run)
+  int iterations = 0;
+};
+
+/// Projects frames of a fixed set of joints. Immutable after construction; project() may be
+/// called from several threads at once.
+class Projector {
+ public:
+  /// @throws InvalidInputError if a joint is not in the model, is repeated, or joints is empty,
+  ///         or a parameter is out of range (seed_candidates < 1, bisection_steps < 1).
+  Projector(const limits::JointLimitModel& model, std::vector<std::string> joints, ProjectionParams params = {});
+  ~Projector();
+  Projector(Projector&&) noexcept;
+  Projector& operator=(Projector&&) noexcept;
+
+  [[nodiscard]] const std::vector<std::string>& joints() const;
+  [[nodiscard]] const LimitTasks& tasks() const;
+
+  /// @throws InvalidInputError if poses.size() != joints().size(), a pose has the wrong DOF, or
+  ///         a pose is not finite.
+  [[nodiscard]] FrameProjection project(std::span<const limits::JointPose> poses) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Per-frame results of projecting a table.
+struct TableProjection {
+  io::PoseTable table;  ///< the input's columns and frame numbers, projected poses
+  std::vector<std::string> joints;  ///< table joints the model knows (projected), table order
+  std::vector<std::string> ignored; ///< table joints the model does not know (copied as they are)
+  /// joints × frames radians moved; NaN where the joint is unknown in the frame.
+  Eigen::MatrixXd moved;
+  std::vector<FrameProjection> frames;  ///< poses cleared (they are in `table`)
+};
+
+/// Projects every frame of a table (frames in parallel, core/parallel.hpp). A frame's unknown
+/// joints stay unknown and are left out of its projection; their coupled children are then
+/// constrained by their own limit only.
+/// @throws InvalidInputError if a table joint has a different DOF in the model, or no table
+///         joint is in the model.
+[[nodiscard]] TableProjection project_table(const limits::JointLimitModel& model, const io::PoseTable& table,
+                                            const ProjectionParams& params = {});
+
+}  // namespace jointlimits::solver

@@ -1,0 +1,579 @@
+#include "jointlimits/solver/projection.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+
+#include <nanoflann.hpp>
+
+#include "jointlimits/core/error.hpp"
+#include "jointlimits/core/parallel.hpp"
+#include "jointlimits/limits/check.hpp"
+#include "jointlimits/rotation/quaternion.hpp"
+
+namespace jointlimits::solver {
+namespace {
+
+using limits::JointPose;
+
+// A k-d tree over one joint's primitive centres: unit quaternions (both signs) for 3 DOF, the
+// angles for 2 DOF. Empty for interval joints.
+class CentreIndex {
+ public:
+  CentreIndex(const CentreIndex&) = delete;
+  CentreIndex& operator=(const CentreIndex&) = delete;
+  explicit CentreIndex(const limits::JointLimit& limit) {
+    if (const field::Field3* f = limit.as_field3()) {
+      cloud_.dims = 4;
+      for (const auto& v : f->voxels()) {
+        const Eigen::Quaterniond q = rotation::unembed(v.center.cwiseMax(-1.0).cwiseMin(1.0) / std::max(1.0, v.center.norm()));
+        const Eigen::Vector4d w = rotation::to_wxyz(q);
+        for (double s : {1.0, -1.0}) {
+          for (int k = 0; k < 4; ++k) cloud_.data.push_back(s * w[k]);
+        }
+      }
+    } else if (const field::Field2* f = limit.as_field2()) {
+      cloud_.dims = 2;
+      for (const auto& v : f->voxels()) {
+        cloud_.data.push_back(v.center[0]);
+        cloud_.data.push_back(v.center[1]);
+      }
+    }
+    if (cloud_.dims > 0 && !cloud_.data.empty()) {
+      tree_ = std::make_unique<Tree>(cloud_.dims, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+      tree_->buildIndex();
+    }
+  }
+
+  [[nodiscard]] bool empty() const { return tree_ == nullptr; }
+  [[nodiscard]] std::size_t size() const { return cloud_.kdtree_get_point_count(); }
+
+  // Up to k nearest centres to a pose, as poses of the joint.
+  void nearest(const JointPose& p, std::size_t k, std::vector<JointPose>& out) const {
+    out.clear();
+    if (tree_ == nullptr) return;
+    k = std::min(k, size());
+    double query[4] = {0, 0, 0, 0};
+    if (cloud_.dims == 4) {
+      const Eigen::Vector4d w = rotation::to_wxyz(rotation::canonicalize(p.rotation));
+      for (int i = 0; i < 4; ++i) query[i] = w[i];
+    } else {
+      query[0] = p.angles[0];
+      query[1] = p.angles[1];
+    }
+    std::vector<std::size_t> idx(k);
+    std::vector<double> d2(k);
+    nanoflann::KNNResultSet<double> result(k);
+    result.init(idx.data(), d2.data());
+    tree_->findNeighbors(result, query, nanoflann::SearchParams(32));
+    for (std::size_t i = 0; i < result.size(); ++i) out.push_back(centre(idx[i], p.dof));
+  }
+
+  [[nodiscard]] JointPose centre(std::size_t i, int dof) const {
+    const double* c = cloud_.data.data() + i * static_cast<std::size_t>(cloud_.dims);
+    if (cloud_.dims == 4) return JointPose::of_rotation(rotation::from_wxyz(c[0], c[1], c[2], c[3]));
+    JointPose p = JointPose::of_angles(c[0], c[1]);
+    p.dof = dof;
+    return p;
+  }
+
+ private:
+  struct Cloud {
+    int dims = 0;
+    std::vector<double> data;
+    [[nodiscard]] std::size_t kdtree_get_point_count() const { return dims == 0 ? 0 : data.size() / static_cast<std::size_t>(dims); }
+    [[nodiscard]] double kdtree_get_pt(std::size_t i, std::size_t d) const { return data[i * static_cast<std::size_t>(dims) + d]; }
+    template <class Box>
+    bool kdtree_get_bbox(Box&) const {
+      return false;
+    }
+  };
+  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, -1>;
+  Cloud cloud_;
+  std::unique_ptr<Tree> tree_;
+};
+
+
+// The `count` primitive centres of a (keyframe) limit nearest to `from`, as poses, nearest first.
+void keyframe_centres(const limits::JointLimit& limit, const JointPose& from, std::size_t count, std::vector<JointPose>& out) {
+  out.clear();
+  thread_local std::vector<std::pair<double, std::size_t>> order;
+  order.clear();
+  const field::Field2* f2 = limit.as_field2();
+  const field::Field3* f3 = limit.as_field3();
+  if (f2 != nullptr) {
+    const auto& vs = f2->voxels();
+    for (std::size_t i = 0; i < vs.size(); ++i) order.emplace_back((vs[i].center - from.angles).squaredNorm(), i);
+  } else if (f3 != nullptr) {
+    // Chordal distance of the embeddings, both signs of the (canonical) start.
+    const Eigen::Vector4d q = rotation::to_wxyz(rotation::canonicalize(from.rotation));
+    const auto& vs = f3->voxels();
+    for (std::size_t i = 0; i < vs.size(); ++i) {
+      const Eigen::Vector3d& c = vs[i].center;
+      if (c.squaredNorm() > 1.0) continue;
+      const Eigen::Vector4d w(std::sqrt(1.0 - c.squaredNorm()), c.x(), c.y(), c.z());
+      order.emplace_back(std::min((w - q).squaredNorm(), (w + q).squaredNorm()), i);
+    }
+  } else {
+    return;
+  }
+  count = std::min(count, order.size());
+  std::partial_sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(count), order.end());
+  for (std::size_t r = 0; r < count; ++r) {
+    const std::size_t i = order[r].second;
+    if (f2 != nullptr) {
+      JointPose p = JointPose::of_angles(f2->voxels()[i].center[0], f2->voxels()[i].center[1]);
+      p.dof = from.dof;
+      out.push_back(p);
+    } else {
+      out.push_back(JointPose::of_rotation(rotation::unembed(f3->voxels()[i].center)));
+    }
+  }
+}
+
+double distance(const JointPose& a, const JointPose& b) {
+  if (a.dof == 3) return rotation::angular_distance(a.rotation, b.rotation);
+  return (a.angles.head(a.dof) - b.angles.head(b.dof)).norm();
+}
+
+// The point at t of the geodesic from a to b.
+JointPose along(const JointPose& a, const JointPose& b, double t) {
+  JointPose p = a;
+  if (a.dof == 3) {
+    Eigen::Quaterniond qb = b.rotation;
+    if (a.rotation.dot(qb) < 0.0) qb.coeffs() = -qb.coeffs();
+    p.rotation = a.rotation.slerp(t, qb).normalized();
+  } else {
+    p.angles = (1.0 - t) * a.angles + t * b.angles;
+  }
+  return p;
+}
+
+void check_pose(const JointPose& p, int dof, const std::string& joint) {
+  if (p.dof != dof) {
+    throw InvalidInputError("projection: joint '" + joint + "' has " + std::to_string(dof) + " DOF; got a pose with " +
+                            std::to_string(p.dof));
+  }
+  const bool finite = dof == 3 ? p.rotation.coeffs().allFinite() && p.rotation.norm() > 1e-12 : p.angles.head(dof).allFinite();
+  if (!finite) throw InvalidInputError("projection: joint '" + joint + "' has a non-finite or zero pose");
+}
+
+}  // namespace
+
+struct Projector::Impl {
+  ProjectionParams params;
+  LimitTasks tasks;
+  std::vector<std::unique_ptr<CentreIndex>> centres;  // heap-held: each tree refers to its own cloud
+  std::vector<std::size_t> order;  // joints by level, parents first
+
+  Impl(const limits::JointLimitModel& model, std::vector<std::string> joints, ProjectionParams p)
+      : params(p), tasks(model, std::move(joints)) {
+    for (std::size_t j = 0; j < tasks.joints().size(); ++j) {
+      centres.push_back(std::make_unique<CentreIndex>(tasks.limit(j)));
+      order.push_back(j);
+    }
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return tasks.level_of(a) < tasks.level_of(b); });
+  }
+
+  // Moves joint j of `poses` to a valid pose near its current one (parents already valid).
+  // Returns false when no candidate was valid.
+  bool seed(std::vector<JointPose>& poses, std::size_t j) const {
+    const JointPose start = poses[j];
+    auto valid_at = [&](const JointPose& p) {
+      poses[j] = p;
+      return tasks.valid(poses, j);
+    };
+    std::vector<JointPose> candidates;
+    const limits::JointLimit& lim = tasks.limit(j);
+    if (const limits::Interval* r = lim.as_interval()) {
+      // Own interval clamped, then evenly spaced points of it (a conditioned interval child).
+      JointPose c = start;
+      c.angles[0] = std::clamp(start.angles[0], r->lower, r->upper);
+      candidates.push_back(c);
+      constexpr int kSteps = 64;
+      for (int i = 0; i <= kSteps; ++i) {
+        JointPose s = start;
+        s.angles[0] = r->lower + (r->upper - r->lower) * i / kSteps;
+        candidates.push_back(s);
+      }
+      std::sort(candidates.begin() + 1, candidates.end(),
+                [&](const JointPose& a, const JointPose& b) { return distance(a, start) < distance(b, start); });
+    } else {
+      const CentreIndex& index = *centres[j];
+      const auto want = static_cast<std::size_t>(params.seed_candidates);
+      // A coupled child: first the centres of the keyframe that holds at the parent's pose
+      // (inside its conditioned field where that keyframe dominates the blend), nearest first.
+      if (tasks.parent_of(j) >= 0) {
+        const limits::Keyframe& k = tasks.coupling(j)->keyframe_at(poses[static_cast<std::size_t>(tasks.parent_of(j))]);
+        keyframe_centres(k.limit, start, 4 * want, candidates);
+        std::vector<JointPose> ok;
+        for (const JointPose& c : candidates) {
+          if (valid_at(c)) ok.push_back(c);
+          if (ok.size() >= want) break;
+        }
+        candidates = std::move(ok);
+      }
+      // The joint's own centres are inside its own field; a coupled child's must satisfy the
+      // conditioned limit too: search wider, then everything.
+      for (std::size_t k : {want, 8 * want + 24, index.size()}) {
+        if (!candidates.empty()) break;
+        index.nearest(start, k, candidates);
+        std::vector<JointPose> ok;
+        for (const JointPose& c : candidates) {
+          if (valid_at(c)) ok.push_back(c);
+          if (ok.size() >= want) break;
+        }
+        candidates = std::move(ok);
+        if (k >= index.size()) break;
+      }
+    }
+    // Bisection between the invalid start (t = 0) and each valid candidate (t = 1): a coarse
+    // pass for every candidate, the rest of the steps for the nearest crossing only.
+    const int coarse = std::min(params.bisection_steps, 8);
+    auto bisect = [&](const JointPose& c, double lo, double hi, int steps) {
+      for (int s = 0; s < steps; ++s) {
+        const double mid = 0.5 * (lo + hi);
+        (valid_at(along(start, c, mid)) ? hi : lo) = mid;
+      }
+      return std::pair<double, double>(lo, hi);
+    };
+    double best = std::numeric_limits<double>::infinity();
+    JointPose chosen = start;
+    const JointPose* best_c = nullptr;
+    std::pair<double, double> best_bracket{0.0, 1.0};
+    std::size_t tried = 0;
+    for (const JointPose& c : candidates) {
+      if (++tried > static_cast<std::size_t>(params.seed_candidates)) break;
+      const auto bracket = bisect(c, 0.0, 1.0, coarse);
+      const double d = bracket.second * distance(start, c);
+      if (d < best) {
+        best = d;
+        best_c = &c;
+        best_bracket = bracket;
+      }
+    }
+    if (best_c != nullptr) {
+      const auto bracket = bisect(*best_c, best_bracket.first, best_bracket.second, params.bisection_steps - coarse);
+      chosen = along(start, *best_c, bracket.second);
+      if (!valid_at(chosen)) {
+        chosen = *best_c;  // round-off at the crossing: the candidate itself is valid
+        if (!valid_at(chosen)) best = std::numeric_limits<double>::infinity();
+      }
+    }
+    poses[j] = chosen;
+    return std::isfinite(best);
+  }
+
+  // The levels at `poses`: the limits, then the data term pulling every joint towards `input`.
+  void linearise(const std::vector<JointPose>& poses, std::span<const JointPose> input, std::vector<Task>& levels) const {
+    const int n = tasks.dof();
+    tasks.linearise(poses, levels);
+    levels.resize(static_cast<std::size_t>(tasks.levels()) + 1);
+    Task& data = levels.back();
+    data.name = "distance to the input";
+    data.kind = TaskKind::kEquality;
+    data.jacobian.setZero(n, n);
+    data.error.resize(n);
+    for (std::size_t j = 0; j < poses.size(); ++j) {
+      const int o = tasks.offset(j);
+      const int d = tasks.joint_dof(j);
+      if (d == 3) {
+        const Eigen::Vector3d phi = rotation::log(input[j].rotation.conjugate() * poses[j].rotation);
+        data.jacobian.block<3, 3>(o, o) = right_jacobian_inverse(phi);
+        data.error.segment<3>(o) = -phi;
+      } else {
+        data.jacobian.block(o, o, d, d).setIdentity();
+        data.error.segment(o, d) = input[j].angles.head(d) - poses[j].angles.head(d);
+      }
+    }
+  }
+
+  // The task-priority refinement from a valid seed, pulled towards `input`.
+  //
+  // Globalisation: the fields' boundaries are curved on the scale of a step, so a linearised
+  // step that slides along the boundary ends slightly outside; the next step's active rows pull
+  // it back. Outside the primitives' support, though, F and its gradient vanish and nothing
+  // pulls back. So a step is accepted only if (a) every joint keeps F ≥ kAlive·iso (inside the
+  // support, gradient alive) and (b) it lowers the merit
+  //     M = |distance to the input| + kPenalty · Σ_j max(0, iso − F_j) / |∇F_j|,
+  // the violation converted to radians by the current gradient norms; otherwise it is halved
+  // (up to kHalvings times, starting from the last accepted scale, doubled). The best valid
+  // iterate is remembered; if the last iterate is not valid, the valid point nearest to it on
+  // the geodesic from that best valid iterate is found by bisection.
+  struct Refinement {
+    Outcome outcome = Outcome::kIterationLimit;
+    int iterations = 0;
+  };
+  Refinement refine(std::vector<JointPose>& poses, std::span<const JointPose> input) const {
+    constexpr int kHalvings = 12;
+    constexpr double kAlive = 0.6;
+    constexpr double kPenalty = 2.0;
+    constexpr double kMinProgress = 1e-4;  // radians of merit (0.006°)
+    const SolverParams& sp = params.solver;
+    const int n = tasks.dof();
+    const std::size_t joints = poses.size();
+    auto distance_to_input = [&](const std::vector<JointPose>& p) {
+      double s = 0.0;
+      for (std::size_t j = 0; j < joints; ++j) s += distance(input[j], p[j]) * distance(input[j], p[j]);
+      return std::sqrt(s);
+    };
+    std::vector<double> slope(joints, 1.0);  // |∇g| per joint (its steepest row), field units per radian
+    // Merit and aliveness of a configuration; +inf when some joint is outside the support.
+    auto merit = [&](const std::vector<JointPose>& p, bool& valid) {
+      double violation = 0.0;
+      valid = true;
+      for (std::size_t j = 0; j < joints; ++j) {
+        const double g = tasks.margin(p, j);
+        const double iso = tasks.limit(j).iso();
+        if (g + iso < kAlive * iso) return std::numeric_limits<double>::infinity();
+        if (g < 0.0) {
+          valid = false;
+          violation += -g / std::max(slope[j], 1e-9);
+        }
+      }
+      return distance_to_input(p) + kPenalty * violation;
+    };
+    Refinement out;
+    std::vector<Task> levels;
+    std::vector<JointPose> trial;
+    std::vector<JointPose> best_valid = poses;
+    double best_valid_distance = distance_to_input(poses);
+    bool valid = true;
+    double current = merit(poses, valid);
+    double scale = 1.0;
+    for (int it = 0; it < sp.max_iterations; ++it) {
+      linearise(poses, input, levels);
+      // Slopes of the joints' rows at the current iterate.
+      for (std::size_t l = 0; l + 1 < levels.size(); ++l) {
+        for (Eigen::Index r = 0; r < levels[l].jacobian.rows(); ++r) {
+          const double g = levels[l].jacobian.row(r).norm();
+          for (std::size_t j = 0; j < joints; ++j) {
+            if (levels[l].jacobian.row(r).segment(tasks.offset(j), tasks.joint_dof(j)).norm() > 0.0) slope[j] = std::max(g, 1e-9);
+          }
+        }
+      }
+      StepResult step;
+      if (params.rule == StepRule::kPriority) {
+        step = priority_step(levels, n, sp);
+      } else {
+        // Every limit level stacked as one constraint (the paper's step has one).
+        Task stacked;
+        stacked.kind = TaskKind::kInequality;
+        Eigen::Index rows = 0;
+        for (std::size_t l = 0; l + 1 < levels.size(); ++l) rows += levels[l].error.size();
+        stacked.jacobian.resize(rows, n);
+        stacked.error.resize(rows);
+        Eigen::Index r = 0;
+        for (std::size_t l = 0; l + 1 < levels.size(); ++l) {
+          stacked.jacobian.middleRows(r, levels[l].error.size()) = levels[l].jacobian;
+          stacked.error.segment(r, levels[l].error.size()) = levels[l].error;
+          r += levels[l].error.size();
+        }
+        step = simple_step(stacked, levels.back(), n, sp);
+      }
+      if (step.delta.size() != n || !step.delta.allFinite()) {
+        out.outcome = Outcome::kInvalidInput;
+        break;
+      }
+      Eigen::VectorXd delta = step.delta;
+      const double norm = delta.norm();
+      if (norm > sp.max_step) delta *= sp.max_step / norm;
+      if (delta.norm() < sp.step_tolerance) {
+        out.outcome = valid ? Outcome::kConverged : Outcome::kConflict;
+        break;
+      }
+      bool taken = false;
+      delta *= scale;
+      double progress = 0.0;
+      for (int h = 0; h <= kHalvings; ++h, delta *= 0.5, scale *= 0.5) {
+        trial = poses;
+        tasks.apply(trial, delta);
+        bool trial_valid = false;
+        const double m = merit(trial, trial_valid);
+        if (m < current) {
+          poses.swap(trial);
+          progress = current - m;
+          current = m;
+          valid = trial_valid;
+          taken = true;
+          scale = std::min(1.0, 2.0 * scale);
+          break;
+        }
+      }
+      if (!taken) {
+        out.outcome = valid ? Outcome::kConverged : Outcome::kConflict;
+        break;
+      }
+      ++out.iterations;
+      if (valid) {
+        const double d = distance_to_input(poses);
+        if (d < best_valid_distance) {
+          best_valid_distance = d;
+          best_valid = poses;
+        }
+      }
+      if (progress < kMinProgress) {
+        out.outcome = valid ? Outcome::kConverged : Outcome::kConflict;
+        break;
+      }
+    }
+    if (!tasks.valid(poses)) {
+      // Back to the valid set: the valid point nearest to the last iterate on the geodesic from
+      // the best valid one (every joint moving together).
+      const std::vector<JointPose> last = poses;
+      double lo = 0.0, hi = 1.0;  // t = 0: best valid, t = 1: last (invalid)
+      std::vector<JointPose> at(joints);
+      for (int s = 0; s < 30; ++s) {
+        const double mid = 0.5 * (lo + hi);
+        for (std::size_t j = 0; j < joints; ++j) at[j] = along(best_valid[j], last[j], mid);
+        (tasks.valid(at) ? lo : hi) = mid;
+      }
+      for (std::size_t j = 0; j < joints; ++j) poses[j] = along(best_valid[j], last[j], lo);
+      if (!tasks.valid(poses)) poses = best_valid;
+    }
+    return out;
+  }
+};
+
+Projector::Projector(const limits::JointLimitModel& model, std::vector<std::string> joints, ProjectionParams params) {
+  if (params.seed_candidates < 1) throw InvalidInputError("projection: seed candidates must be ≥ 1");
+  if (params.bisection_steps < 1) throw InvalidInputError("projection: bisection steps must be ≥ 1");
+  impl_ = std::make_unique<Impl>(model, std::move(joints), params);
+}
+Projector::~Projector() = default;
+Projector::Projector(Projector&&) noexcept = default;
+Projector& Projector::operator=(Projector&&) noexcept = default;
+
+const std::vector<std::string>& Projector::joints() const { return impl_->tasks.joints(); }
+const LimitTasks& Projector::tasks() const { return impl_->tasks; }
+
+FrameProjection Projector::project(std::span<const JointPose> poses) const {
+  const Impl& m = *impl_;
+  const LimitTasks& tasks = m.tasks;
+  if (poses.size() != tasks.joints().size()) {
+    throw InvalidInputError("projection: " + std::to_string(poses.size()) + " poses for " +
+                            std::to_string(tasks.joints().size()) + " joints");
+  }
+  std::vector<JointPose> input(poses.begin(), poses.end());
+  for (std::size_t j = 0; j < input.size(); ++j) {
+    check_pose(input[j], tasks.joint_dof(j), tasks.joints()[j]);
+    if (input[j].dof == 3) input[j].rotation.normalize();
+  }
+  FrameProjection out;
+  out.moved.assign(input.size(), 0.0);
+  if (tasks.valid(input)) {
+    out.poses.assign(poses.begin(), poses.end());
+    out.was_valid = out.made_valid = true;
+    return out;
+  }
+  // Seeds, parents first.
+  std::vector<JointPose> seed = input;
+  bool seeded_all = true;
+  for (std::size_t j : m.order) {
+    if (tasks.valid(seed, j)) continue;
+    out.seeded = true;
+    seeded_all = m.seed(seed, j) && seeded_all;
+  }
+  const bool seed_valid = seeded_all && tasks.valid(seed);
+  auto total = [&](const std::vector<JointPose>& p) {
+    double s = 0.0;
+    for (std::size_t j = 0; j < p.size(); ++j) s += distance(input[j], p[j]);
+    return s;
+  };
+  std::vector<JointPose> result = seed_valid ? seed : input;
+  if (m.params.refine) {
+    std::vector<JointPose> refined = seed_valid ? seed : input;
+    const Impl::Refinement r = m.refine(refined, input);
+    out.outcome = r.outcome;
+    out.iterations = r.iterations;
+    if (tasks.valid(refined) && (!seed_valid || total(refined) <= total(seed))) {
+      result = std::move(refined);
+      out.refined = true;
+    }
+  }
+  out.made_valid = tasks.valid(result);
+  if (!out.made_valid) result = input;
+  for (std::size_t j = 0; j < result.size(); ++j) out.moved[j] = distance(input[j], result[j]);
+  out.poses = std::move(result);
+  return out;
+}
+
+TableProjection project_table(const limits::JointLimitModel& model, const io::PoseTable& table, const ProjectionParams& params) {
+  TableProjection out;
+  out.table = table;
+  std::vector<std::size_t> cols;  // table columns the model knows
+  for (std::size_t c = 0; c < table.joints.size(); ++c) {
+    const io::PoseColumn& col = table.joints[c];
+    const limits::JointLimit* l = model.find(col.joint);
+    if (l == nullptr) {
+      out.ignored.push_back(col.joint);
+      continue;
+    }
+    if (l->dof() != col.dof) {
+      throw InvalidInputError("joint '" + col.joint + "' has " + std::to_string(col.dof) + " DOF in the pose table but " +
+                              std::to_string(l->dof()) + " in the model");
+    }
+    cols.push_back(c);
+    out.joints.push_back(col.joint);
+  }
+  if (cols.empty()) throw InvalidInputError("projection: no joint of the pose table is in the model");
+  const auto frames = static_cast<Eigen::Index>(table.frames());
+  out.moved.setConstant(static_cast<Eigen::Index>(cols.size()), frames, std::numeric_limits<double>::quiet_NaN());
+  out.frames.resize(static_cast<std::size_t>(frames));
+  // One projector per pattern of known joints (usually one: every joint known everywhere).
+  std::vector<std::uint64_t> mask(static_cast<std::size_t>(frames), 0);
+  std::map<std::uint64_t, std::unique_ptr<Projector>> projectors;
+  if (cols.size() > 64) throw InvalidInputError("projection: more than 64 joints in one table");
+  for (Eigen::Index f = 0; f < frames; ++f) {
+    std::uint64_t m = 0;
+    for (std::size_t k = 0; k < cols.size(); ++k) {
+      if (table.joints[cols[k]].known(f)) m |= std::uint64_t{1} << k;
+    }
+    mask[static_cast<std::size_t>(f)] = m;
+    if (m != 0 && projectors.find(m) == projectors.end()) {
+      std::vector<std::string> names;
+      for (std::size_t k = 0; k < cols.size(); ++k) {
+        if ((m >> k) & 1) names.push_back(out.joints[k]);
+      }
+      projectors.emplace(m, std::make_unique<Projector>(model, std::move(names), params));
+    }
+  }
+  parallel::parallel_for(static_cast<std::size_t>(frames), [&](std::size_t begin, std::size_t end) {
+    std::vector<JointPose> poses;
+    std::vector<std::size_t> which;
+    for (std::size_t f = begin; f < end; ++f) {
+      const std::uint64_t m = mask[f];
+      if (m == 0) continue;
+      poses.clear();
+      which.clear();
+      for (std::size_t k = 0; k < cols.size(); ++k) {
+        if (!((m >> k) & 1)) continue;
+        poses.push_back(limits::pose_at(table.joints[cols[k]], static_cast<Eigen::Index>(f)));
+        which.push_back(k);
+      }
+      FrameProjection p = projectors.at(m)->project(poses);
+      for (std::size_t i = 0; i < which.size(); ++i) {
+        const std::size_t k = which[i];
+        io::PoseColumn& col = out.table.joints[cols[k]];
+        const auto fi = static_cast<Eigen::Index>(f);
+        if (!p.was_valid) {
+          if (col.dof == 3) {
+            Eigen::Quaterniond q = p.poses[i].rotation;
+            // Keep the input's sign convention (q and −q are one rotation).
+            if (q.dot(table.joints[cols[k]].quaternion(fi)) < 0.0) q.coeffs() = -q.coeffs();
+            col.values.col(fi) = rotation::to_wxyz(q);
+          } else {
+            col.values.col(fi) = p.poses[i].angles.head(col.dof);
+          }
+        }
+        out.moved(static_cast<Eigen::Index>(k), fi) = p.moved[i];
+      }
+      p.poses.clear();
+      out.frames[f] = std::move(p);
+    }
+  }, 64);
+  return out;
+}
+
+}  // namespace jointlimits::solver

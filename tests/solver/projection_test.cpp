@@ -1,0 +1,348 @@
+// Tests of the joint-limit tasks (solver/limit_tasks.hpp) and the projection onto the valid set
+// (solver/projection.hpp).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <random>
+
+#include <nlopt.hpp>
+
+#include "jointlimits/core/error.hpp"
+#include "jointlimits/limits/check.hpp"
+#include "jointlimits/limits/learn.hpp"
+#include "jointlimits/rotation/quaternion.hpp"
+#include "jointlimits/solver/limit_tasks.hpp"
+#include "jointlimits/solver/projection.hpp"
+#include "jointlimits/synthetic/arm.hpp"
+#include "jointlimits/testing/numerical.hpp"
+
+namespace jl = jointlimits;
+using jl::limits::JointPose;
+
+namespace {
+
+constexpr double kDeg = 3.14159265358979323846 / 180.0;
+
+// The synthetic subject, shoulder -> elbow coupled; learned once.
+const jl::limits::JointLimitModel& arm_model() {
+  static const jl::limits::JointLimitModel model = [] {
+    const jl::synthetic::SyntheticArm arm;
+    jl::limits::LearnOptions o;
+    o.couplings = {{"shoulder", "elbow"}};
+    return jl::limits::learn_model({arm.sweep(60000, 1)}, o);
+  }();
+  return model;
+}
+
+const std::vector<std::string> kArm{"shoulder", "elbow"};
+
+std::vector<JointPose> random_arm(std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  return {JointPose::of_rotation(jl::testing::random_rotation(rng)), JointPose::of_angles(-1.0 + 4.2 * u(rng), -2.2 + 4.3 * u(rng))};
+}
+
+double move_of(const JointPose& a, const JointPose& b) {
+  return a.dof == 3 ? jl::rotation::angular_distance(a.rotation, b.rotation) : (a.angles - b.angles).norm();
+}
+
+}  // namespace
+
+TEST(LimitTasks, LevelsFollowTheHierarchyAndTheLayoutIsContiguous) {
+  const jl::solver::LimitTasks t(arm_model(), {"elbow", "shoulder"});
+  EXPECT_EQ(t.dof(), 5);
+  EXPECT_EQ(t.levels(), 2);
+  EXPECT_EQ(t.level_of(0), 1);  // elbow below its parent
+  EXPECT_EQ(t.level_of(1), 0);
+  EXPECT_EQ(t.parent_of(0), 1);
+  EXPECT_EQ(t.offset(0), 0);
+  EXPECT_EQ(t.offset(1), 2);
+  // Without its parent, the elbow is a top-level joint with its own limit only.
+  const jl::solver::LimitTasks alone(arm_model(), {"elbow"});
+  EXPECT_EQ(alone.levels(), 1);
+  EXPECT_EQ(alone.parent_of(0), -1);
+  EXPECT_THROW(jl::solver::LimitTasks(arm_model(), {"knee"}), jl::InvalidInputError);
+  EXPECT_THROW(jl::solver::LimitTasks(arm_model(), {"elbow", "elbow"}), jl::InvalidInputError);
+  EXPECT_THROW(jl::solver::LimitTasks(arm_model(), {}), jl::InvalidInputError);
+}
+
+TEST(LimitTasks, JacobiansMatchFiniteDifferencesOnTheManifold) {
+  const jl::solver::LimitTasks t(arm_model(), kArm);
+  const jl::synthetic::SyntheticArm arm;
+  std::mt19937_64 rng(7);
+  int checked = 0, parent_coupled = 0;
+  for (int i = 0; i < 150; ++i) {
+    const auto s = arm.sample_valid(rng);
+    std::vector<JointPose> p{JointPose::of_rotation(s.shoulder), JointPose::of_angles(s.elbow[0], s.elbow[1])};
+    std::vector<jl::solver::Task> levels;
+    t.linearise(p, levels);
+    ASSERT_EQ(levels.size(), 2u);
+    ASSERT_EQ(levels[0].jacobian.rows(), 1);
+    ASSERT_EQ(levels[1].jacobian.rows(), 2);
+    for (const auto& l : levels) EXPECT_EQ(l.kind, jl::solver::TaskKind::kInequality);
+    // Central differences of g along each tangent column, through apply().
+    const double h = 1e-7;
+    for (int c = 0; c < t.dof(); ++c) {
+      Eigen::VectorXd d = Eigen::VectorXd::Zero(t.dof());
+      d[c] = h;
+      std::vector<JointPose> plus = p, minus = p;
+      t.apply(plus, d);
+      t.apply(minus, -d);
+      std::vector<jl::solver::Task> lp, lm;
+      t.linearise(plus, lp);
+      t.linearise(minus, lm);
+      for (std::size_t l = 0; l < levels.size(); ++l) {
+        const Eigen::VectorXd fd = (lp[l].error - lm[l].error) / (2 * h);
+        const double scale = 1.0 + levels[l].jacobian.col(c).norm();
+        EXPECT_NEAR((levels[l].jacobian.col(c) - fd).norm() / scale, 0.0, 1e-4) << "pose " << i << " level " << l << " column " << c;
+      }
+    }
+    if (levels[1].jacobian.block(1, 2, 1, 3).norm() > 0.0) ++parent_coupled;
+    ++checked;
+  }
+  EXPECT_EQ(checked, 150);
+  // The conditioned row depends on the shoulder where keyframes blend.
+  EXPECT_GT(parent_coupled, 10);
+}
+
+TEST(LimitTasks, RightJacobianInverseMatchesFiniteDifferencesOfTheLog) {
+  std::mt19937_64 rng(3);
+  for (int i = 0; i < 100; ++i) {
+    const Eigen::Quaterniond q0 = jl::testing::random_rotation(rng), q = jl::testing::random_rotation(rng);
+    const Eigen::Vector3d phi = jl::rotation::log(q0.conjugate() * q);
+    if (phi.norm() > 3.0) continue;  // the log's cut at π
+    const Eigen::Matrix3d j = jl::solver::right_jacobian_inverse(phi);
+    for (int c = 0; c < 3; ++c) {
+      const double h = 1e-6;
+      Eigen::Vector3d d = Eigen::Vector3d::Zero();
+      d[c] = h;
+      const Eigen::Vector3d fd = (jl::rotation::log(q0.conjugate() * jl::rotation::plus(q, d)) -
+                                  jl::rotation::log(q0.conjugate() * jl::rotation::plus(q, -d))) / (2 * h);
+      EXPECT_NEAR((j.col(c) - fd).norm(), 0.0, 1e-5) << i;
+    }
+  }
+  EXPECT_NEAR((jl::solver::right_jacobian_inverse(Eigen::Vector3d::Zero()) - Eigen::Matrix3d::Identity()).norm(), 0.0, 1e-15);
+}
+
+TEST(Projection, ValidPosesComeBackUnchangedBitForBit) {
+  const jl::solver::Projector proj(arm_model(), kArm);
+  const jl::synthetic::SyntheticArm arm;
+  std::mt19937_64 rng(11);
+  int valid = 0;
+  for (int i = 0; i < 200; ++i) {
+    const auto s = arm.sample_valid(rng);
+    const std::vector<JointPose> p{JointPose::of_rotation(s.shoulder), JointPose::of_angles(s.elbow[0], s.elbow[1])};
+    if (!proj.tasks().valid(p)) continue;
+    ++valid;
+    const auto r = proj.project(p);
+    EXPECT_TRUE(r.was_valid && r.made_valid);
+    EXPECT_EQ(r.poses[0].rotation.coeffs(), p[0].rotation.coeffs());
+    EXPECT_EQ(r.poses[1].angles, p[1].angles);
+    EXPECT_EQ(r.moved[0], 0.0);
+    EXPECT_EQ(r.moved[1], 0.0);
+  }
+  EXPECT_GT(valid, 150);
+}
+
+TEST(Projection, EveryUniformRandomPoseBecomesValidAndTheModelAgrees) {
+  const jl::solver::Projector proj(arm_model(), kArm);
+  std::mt19937_64 rng(12);
+  int invalid = 0, made = 0;
+  for (int i = 0; i < 400; ++i) {
+    const auto p = random_arm(rng);
+    const auto r = proj.project(p);
+    ASSERT_EQ(r.poses.size(), 2u);
+    if (r.was_valid) continue;
+    ++invalid;
+    made += r.made_valid ? 1 : 0;
+    // Validity as the model itself judges it (own and conditioned limits).
+    const std::vector<std::optional<JointPose>> frame{r.poses[0], r.poses[1]};
+    EXPECT_EQ(arm_model().evaluate(kArm, frame).valid(), r.made_valid) << i;
+    for (std::size_t j = 0; j < 2; ++j) {
+      EXPECT_NEAR(r.moved[j], move_of(p[j], r.poses[j]), 1e-9);
+      EXPECT_TRUE(std::isfinite(r.moved[j]));
+    }
+  }
+  EXPECT_GT(invalid, 300);
+  EXPECT_EQ(made, invalid);
+}
+
+TEST(Projection, RefinementLandsCloserThanTheSeedAndOnTheBoundary) {
+  jl::solver::ProjectionParams seed_only;
+  seed_only.refine = false;
+  const jl::solver::Projector refined(arm_model(), kArm), seeds(arm_model(), kArm, seed_only);
+  std::mt19937_64 rng(13);
+  double sum_refined = 0.0, sum_seed = 0.0;
+  int n = 0, kept = 0;
+  for (int i = 0; i < 200; ++i) {
+    const auto p = random_arm(rng);
+    const auto a = refined.project(p);
+    const auto b = seeds.project(p);
+    if (a.was_valid) continue;
+    ASSERT_TRUE(a.made_valid && b.made_valid);
+    const double ma = a.moved[0] + a.moved[1], mb = b.moved[0] + b.moved[1];
+    EXPECT_LE(ma, mb + 1e-12) << i;  // never farther than the seed
+    sum_refined += ma;
+    sum_seed += mb;
+    kept += a.refined ? 1 : 0;
+    ++n;
+  }
+  ASSERT_GT(n, 100);
+  std::printf("[ refined %.3f rad against seeds %.3f rad over %d poses; %d refinements kept ]\n", sum_refined, sum_seed, n, kept);
+  // Far from the valid set the seed is already close to a local optimum: the solver shortens
+  // the moves a little (measured 0.3 %, docs/solver.md); it must never lengthen them.
+  EXPECT_LT(sum_refined, sum_seed);
+  EXPECT_GT(kept, n / 2);
+}
+
+// Against NLopt's SLSQP on the same problem: minimise |δ|² + |a − a₀|² over the shoulder
+// q = q₀ ⊗ exp(δ) and the elbow angles a, subject to the shoulder's limit, the elbow's own and
+// its conditioned limit (each F − iso ≥ the projection's target), started from the same seed.
+// Both find local optima; they must agree on most poses, and ours may not be clearly worse.
+TEST(Projection, MatchesSlsqpOnTheWholeArm) {
+  const jl::solver::ProjectionParams params;
+  const jl::solver::Projector proj(arm_model(), kArm, params);
+  jl::solver::ProjectionParams seed_only = params;
+  seed_only.refine = false;
+  const jl::solver::Projector seeds(arm_model(), kArm, seed_only);
+  const jl::solver::LimitTasks& tasks = proj.tasks();
+  const jl::synthetic::SyntheticArm arm;
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> u(-30.0, 30.0);
+  int compared = 0, agreed = 0;
+  std::vector<double> excess;  // ours − SLSQP's displacement, degrees
+  struct Data {
+    const jl::solver::LimitTasks* tasks;
+    Eigen::Quaterniond q0;
+    Eigen::Vector2d a0;
+    double target;
+    int row;  // 0: shoulder, 1: elbow own, 2: elbow conditioned
+  };
+  auto poses_at = [](const Data& d, const std::vector<double>& x) {
+    return std::vector<JointPose>{JointPose::of_rotation(jl::rotation::plus(d.q0, Eigen::Vector3d(x[0], x[1], x[2]))),
+                                  JointPose::of_angles(x[3], x[4])};
+  };
+  for (int i = 0; i < 200 && compared < 30; ++i) {
+    // Valid poses pushed by up to 30° per angle: near the boundary, where projections are local.
+    const auto s = arm.sample_valid(rng);
+    const Eigen::Quaterniond q0 = jl::rotation::plus(s.shoulder, Eigen::Vector3d(u(rng), u(rng), u(rng)) * kDeg);
+    const std::vector<JointPose> p{JointPose::of_rotation(q0), JointPose::of_angles(s.elbow[0] + u(rng) * kDeg, s.elbow[1] + u(rng) * kDeg)};
+    if (tasks.valid(p)) continue;
+    const auto r = proj.project(p);
+    const auto sd = seeds.project(p);
+    ASSERT_TRUE(r.made_valid && sd.made_valid) << i;
+    nlopt::opt opt(nlopt::LD_SLSQP, 5);
+    Data base{&tasks, q0, p[1].angles, params.solver.inequality_target, 0};
+    opt.set_min_objective(
+        [](const std::vector<double>& x, std::vector<double>& g, void* data) {
+          const auto* d = static_cast<const Data*>(data);
+          double f = 0.0;
+          for (int k = 0; k < 5; ++k) {
+            const double v = k < 3 ? x[static_cast<std::size_t>(k)] : x[static_cast<std::size_t>(k)] - d->a0[k - 3];
+            f += v * v;
+            if (!g.empty()) g[static_cast<std::size_t>(k)] = 2 * v;
+          }
+          return f;
+        },
+        &base);
+    // Constraint values t − g_row ≤ 0, gradients by central differences.
+    auto value = [&](const Data& d, const std::vector<double>& x) {
+      std::vector<jl::solver::Task> levels;
+      d.tasks->linearise(poses_at(d, x), levels);
+      return d.target - (d.row == 0 ? levels[0].error[0] : levels[1].error[d.row - 1]);
+    };
+    struct Constraint {
+      Data d;
+      std::function<double(const Data&, const std::vector<double>&)> value;
+    };
+    std::vector<Constraint> cons;
+    for (int row = 0; row < 3; ++row) {
+      Data d = base;
+      d.row = row;
+      cons.push_back({d, value});
+    }
+    for (Constraint& c : cons) {
+      opt.add_inequality_constraint(
+          [](const std::vector<double>& x, std::vector<double>& g, void* data) {
+            const auto* c = static_cast<const Constraint*>(data);
+            if (!g.empty()) {
+              for (std::size_t k = 0; k < 5; ++k) {
+                std::vector<double> xp = x, xm = x;
+                xp[k] += 1e-7;
+                xm[k] -= 1e-7;
+                g[k] = (c->value(c->d, xp) - c->value(c->d, xm)) / 2e-7;
+              }
+            }
+            return c->value(c->d, x);
+          },
+          &c, 1e-9);
+    }
+    opt.set_xtol_abs(1e-9);
+    opt.set_maxeval(3000);
+    const Eigen::Vector3d d0 = jl::rotation::log(q0.conjugate() * sd.poses[0].rotation);
+    std::vector<double> x{d0[0], d0[1], d0[2], sd.poses[1].angles[0], sd.poses[1].angles[1]};
+    double f = 0.0;
+    try {
+      opt.optimize(x, f);
+    } catch (const std::exception&) {
+      continue;  // SLSQP stopped on round-off: no reference for this pose
+    }
+    if (!jl::solver::LimitTasks(arm_model(), kArm).valid(poses_at(base, x))) continue;  // SLSQP ended infeasible
+    ++compared;
+    const double ours = std::hypot(r.moved[0], r.moved[1]), theirs = std::sqrt(f);
+    excess.push_back((ours - theirs) / kDeg);
+    if (std::abs(ours - theirs) < 0.05 * kDeg) ++agreed;
+  }
+  ASSERT_GE(compared, 15);
+  std::sort(excess.begin(), excess.end());
+  const double median = excess[excess.size() / 2];
+  double mean = 0.0;
+  for (double e : excess) mean += e / static_cast<double>(excess.size());
+  std::printf("[ projection vs SLSQP: %d poses, %d agree within 0.05°, excess median %.3f°, mean %.3f°, largest %.3f° ]\n", compared, agreed,
+              median, mean, excess.back());
+  // Measured (docs/solver.md): the boundary is bumpy at the primitives' scale, so from the same
+  // seed both methods often reach the same local optimum, and SLSQP sometimes a better one.
+  EXPECT_GE(agreed, compared / 2) << agreed << " of " << compared << " agree within 0.05°";
+  EXPECT_LE(median, 0.05);
+  EXPECT_LE(mean, 1.0);
+}
+
+TEST(Projection, BadInputIsReportedNotAborted) {
+  const jl::solver::Projector proj(arm_model(), kArm);
+  EXPECT_THROW((void)proj.project(std::vector<JointPose>{JointPose::of_angles(0, 0)}), jl::InvalidInputError);
+  EXPECT_THROW((void)proj.project(std::vector<JointPose>{JointPose::of_angles(0, 0), JointPose::of_angles(0, 0)}), jl::InvalidInputError);
+  std::vector<JointPose> nan{JointPose::of_rotation(Eigen::Quaterniond::Identity()), JointPose::of_angles(std::nan(""), 0)};
+  EXPECT_THROW((void)proj.project(nan), jl::InvalidInputError);
+  jl::solver::ProjectionParams bad;
+  bad.seed_candidates = 0;
+  EXPECT_THROW(jl::solver::Projector(arm_model(), kArm, bad), jl::InvalidInputError);
+}
+
+TEST(Projection, TablesKeepColumnsFramesAndUnknownJoints) {
+  const jl::synthetic::SyntheticArm arm;
+  jl::io::PoseTable t = arm.sweep(300, 5);
+  // Make some frames impossible and one joint unknown in one frame.
+  std::mt19937_64 rng(19);
+  for (Eigen::Index f = 0; f < 300; f += 3) {
+    const auto p = random_arm(rng);
+    t.joints[0].values.col(f) = jl::rotation::to_wxyz(p[0].rotation);
+    t.joints[1].values.col(f) = p[1].angles;
+  }
+  for (std::size_t f = 0; f < t.frames(); ++f) t.frame[f] = static_cast<std::int64_t>(1000 + 2 * f);
+  t.joints[1].values.col(7).setConstant(std::nan(""));
+  const auto out = jl::solver::project_table(arm_model(), t);
+  ASSERT_EQ(out.table.frames(), t.frames());
+  EXPECT_EQ(out.table.frame, t.frame);
+  ASSERT_EQ(out.table.joints.size(), t.joints.size());
+  EXPECT_FALSE(out.table.joints[1].known(7));
+  EXPECT_TRUE(std::isnan(out.moved(1, 7)));
+  const auto check = jl::limits::check_table(arm_model(), out.table);
+  for (std::size_t f = 0; f < t.frames(); ++f) {
+    EXPECT_TRUE(check.frame_valid(f)) << "frame " << f;
+    if (out.frames[f].was_valid) {
+      EXPECT_EQ(out.table.joints[0].values.col(static_cast<Eigen::Index>(f)), t.joints[0].values.col(static_cast<Eigen::Index>(f)));
+    }
+  }
+}
