@@ -1,5 +1,6 @@
 // jointlimits synth -o POSES.csv: poses of the built-in synthetic subject.
 #include <iostream>
+#include <numbers>
 #include <memory>
 
 #include "common.hpp"
@@ -29,8 +30,9 @@ void register_synth(CLI::App& app, GlobalOptions& g) {
   cmd->add_option("--seed", st->seed, "random seed")->capture_default_str();
   cmd->add_option("--kind", st->kind,
                   "valid: a range-of-motion sweep; outside: shoulder poses --margin degrees beyond its limits "
-                  "(elbow valid); uniform: uniform random shoulder rotations")
-      ->capture_default_str()->check(CLI::IsMember({"valid", "outside", "uniform"}));
+                  "(elbow valid); uniform: uniform random shoulder rotations (elbow valid); uniform-all: uniform random shoulder "
+                  "rotations and elbow angles uniform in [-180°, 180°)²")
+      ->capture_default_str()->check(CLI::IsMember({"valid", "outside", "uniform", "uniform-all"}));
   cmd->add_option("--margin", st->margin_deg, "degrees beyond the boundary for --kind outside")->capture_default_str();
   cmd->add_option("--markers", st->markers, "also write the poses as Plug-in Gait markers of the synthetic body to this C3D file");
   cmd->add_option("--noise", st->noise_mm, "marker noise, millimetres (standard deviation)")->capture_default_str();
@@ -45,6 +47,10 @@ void register_synth(CLI::App& app, GlobalOptions& g) {
                                          ? arm.sample_shoulder_outside(rng, st->margin_deg * 3.14159265358979323846 / 180.0)
                                          : random::uniform_rotation(rng);
         sh.values.col(f) = rotation::to_wxyz(q);
+        if (st->kind == "uniform-all") {
+          t.joints[1].values.col(f) = Eigen::Vector2d(random::uniform(rng, -std::numbers::pi, std::numbers::pi),
+                                                      random::uniform(rng, -std::numbers::pi, std::numbers::pi));
+        }
       }
     }
     if (!st->markers.empty()) {

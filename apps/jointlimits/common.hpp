@@ -109,5 +109,6 @@ void register_extract(CLI::App& app, GlobalOptions& g);
 void register_info(CLI::App& app, GlobalOptions& g);
 void register_compare(CLI::App& app, GlobalOptions& g);
 void register_evaluate(CLI::App& app, GlobalOptions& g);
+void register_project(CLI::App& app, GlobalOptions& g);
 
 }  // namespace jointlimits::cli

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   jointlimits::cli::register_info(app, global);
   jointlimits::cli::register_compare(app, global);
   jointlimits::cli::register_evaluate(app, global);
+  jointlimits::cli::register_project(app, global);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

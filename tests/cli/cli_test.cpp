@@ -699,3 +699,74 @@ TEST_F(CliTest, SideMovingPicksTheLeftArmOfTheLeftArmedRecording) {
   EXPECT_TRUE(contains(dump, "\"side\":\"left\"")) << dump.substr(0, 2000);
   EXPECT_FALSE(contains(dump, "\"side\":\"right\"")) << dump.substr(0, 2000);
 }
+
+// --- project -----------------------------------------------------------------------------------
+
+TEST_F(CliTest, ProjectMakesEveryFrameValidKeepsValidOnesAndReportsTheMoves) {
+  const std::string model = make_model("model.json", "40000");
+  const std::string outside = path("outside.csv");
+  ok({"synth", "-o", outside, "--kind", "outside", "--margin", "20", "--frames", "300", "--seed", "3"});
+  // Frame numbers of our own, a valid frame first (a held-out pose of the subject) and the
+  // impossible chest pose of CheckNamesTheJointThatFailsUnderTheCoupling.
+  const std::string valid = path("valid.csv");
+  ok({"synth", "-o", valid, "--frames", "1", "--seed", "9"});
+  const auto vrows = lines_of(slurp(valid));
+  ASSERT_EQ(vrows.size(), 2u);
+  const std::string valid_cells = vrows[1].substr(vrows[1].find(',') + 1);
+  const std::string table = path("in.csv");
+  std::string text = "frame,shoulder.qw,shoulder.qx,shoulder.qy,shoulder.qz,elbow.a1,elbow.a2\n";
+  text += "100," + valid_cells + "\n";
+  text += "101,0.8054,0.1411,0.5595,-0.1379,2.2689,0\n";
+  const auto orows = lines_of(slurp(outside));
+  for (std::size_t i = 1; i < orows.size(); ++i) text += std::to_string(101 + i) + orows[i].substr(orows[i].find(',')) + "\n";
+  spit(table, text);
+  const bool was_valid = parse_object(ok({"check", "--model", model, table, "--json"})).at("valid").get<std::int64_t>() >= 1;
+  ASSERT_TRUE(was_valid);
+
+  const std::string out = path("out.csv");
+  const json j = parse_object(ok({"project", "--model", model, table, "-o", out, "--json"}));
+  EXPECT_EQ(j.at("frames").get<std::int64_t>(), 302);
+  EXPECT_GE(j.at("invalid").get<std::int64_t>(), 290);
+  EXPECT_EQ(j.at("made_valid").get<std::int64_t>(), j.at("invalid").get<std::int64_t>());
+  ASSERT_TRUE(fs::exists(out));
+  ASSERT_TRUE(fs::exists(path("out.moved.csv")));
+  // Same columns and frame numbers; the valid frame's cells unchanged.
+  const auto in_rows = lines_of(slurp(table)), out_rows = lines_of(slurp(out));
+  ASSERT_EQ(out_rows.size(), in_rows.size());
+  EXPECT_EQ(out_rows[0], in_rows[0]);
+  for (std::size_t i = 1; i < out_rows.size(); ++i) EXPECT_EQ(split(out_rows[i], ',')[0], split(in_rows[i], ',')[0]) << i;
+  EXPECT_EQ(out_rows[1], in_rows[1]);
+  // Every output frame is valid under the model.
+  const json c = parse_object(ok({"check", "--model", model, out, "--json"}));
+  EXPECT_EQ(c.at("valid").get<std::int64_t>(), 302);
+  // The moves: 0 for the valid frame, > 0 for the chest pose's elbow, in degrees.
+  const auto moved = lines_of(slurp(path("out.moved.csv")));
+  ASSERT_EQ(moved.size(), 303u);
+  EXPECT_EQ(moved[0], "frame,was_valid,valid,seeded,refined,outcome,iterations,shoulder.moved_deg,elbow.moved_deg");
+  const auto first = split(moved[1], ','), chest = split(moved[2], ',');
+  EXPECT_EQ(first[0], "100");
+  EXPECT_EQ(first[1], "1");
+  EXPECT_EQ(first[7], "0");
+  EXPECT_EQ(first[8], "0");
+  EXPECT_EQ(chest[0], "101");
+  EXPECT_EQ(chest[1], "0");
+  EXPECT_EQ(chest[2], "1");
+  EXPECT_GT(std::stod(chest[7]) + std::stod(chest[8]), 0.0);
+  EXPECT_LT(std::stod(chest[8]), 90.0);
+}
+
+TEST_F(CliTest, ProjectBadInputFailsAndWritesNothing) {
+  const std::string model = make_model("model.json", "20000");
+  const std::string bad = path("bad.csv"), out = path("out.csv");
+  spit(bad, "frame,shoulder.qw,shoulder.qx,shoulder.qy,shoulder.qz,elbow.a1,elbow.a2\n0,1,0,0,0,0.5,0\n1,1,0,0,x,0.5,0\n");
+  const Result r = run({"project", "--model", model, bad, "-o", out});
+  EXPECT_NE(r.code, 0) << describe(r);
+  EXPECT_TRUE(contains(r.err, "bad.csv")) << r.err;
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_FALSE(fs::exists(path("out.moved.csv")));
+  // A model file that is not a model.
+  spit(path("notmodel.json"), "{}");
+  const Result m = run({"project", "--model", path("notmodel.json"), bad, "-o", out});
+  EXPECT_NE(m.code, 0);
+  EXPECT_FALSE(fs::exists(out));
+}
