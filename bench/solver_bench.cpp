@@ -1,0 +1,103 @@
+// Projection onto the valid set (solver/projection.hpp): one invalid arm pose → the nearest
+// valid one, on one core. Poses: uniform random shoulder rotations with elbow angles uniform in
+// [−180°, 180°)², the protocol of issue 5 (`jointlimits synth --kind uniform-all`).
+#include <benchmark/benchmark.h>
+
+#include <cstdlib>
+#include <numbers>
+#include <random>
+
+#include "jointlimits/core/random.hpp"
+#include "jointlimits/limits/learn.hpp"
+#include "jointlimits/limits/model_io.hpp"
+#include "jointlimits/solver/projection.hpp"
+#include "jointlimits/synthetic/arm.hpp"
+
+namespace jl = jointlimits;
+
+namespace {
+
+std::vector<std::vector<jl::limits::JointPose>> uniform_arm_poses(std::size_t n, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::vector<std::vector<jl::limits::JointPose>> out;
+  for (std::size_t i = 0; i < n; ++i) {
+    out.push_back({jl::limits::JointPose::of_rotation(jl::random::uniform_rotation(rng)),
+                   jl::limits::JointPose::of_angles(jl::random::uniform(rng, -std::numbers::pi, std::numbers::pi),
+                                                    jl::random::uniform(rng, -std::numbers::pi, std::numbers::pi))});
+  }
+  return out;
+}
+
+// Projects the 10,000 poses in turn; reports per projection of an invalid pose.
+void project_all(benchmark::State& state, const jl::limits::JointLimitModel& model, jl::solver::StepRule rule, bool refine) {
+  static const auto poses = uniform_arm_poses(10000, 42);
+  jl::solver::ProjectionParams params;
+  params.rule = rule;
+  params.refine = refine;
+  const jl::solver::Projector proj(model, {"shoulder", "elbow"}, params);
+  std::int64_t invalid = 0, made = 0, iterations = 0, converged = 0;
+  double moved = 0.0, largest = 0.0;
+  for (auto _ : state) {
+    invalid = made = iterations = converged = 0;
+    moved = largest = 0.0;
+    for (const auto& p : poses) {
+      const auto r = proj.project(p);
+      if (r.was_valid) continue;
+      ++invalid;
+      made += r.made_valid ? 1 : 0;
+      iterations += r.iterations;
+      converged += r.outcome == jl::solver::Outcome::kConverged ? 1 : 0;
+      const double m = std::hypot(r.moved[0], r.moved[1]);
+      moved += m;
+      largest = std::max(largest, m);
+    }
+  }
+  constexpr double kDeg = 180.0 / std::numbers::pi;
+  state.counters["invalid"] = static_cast<double>(invalid);
+  state.counters["made_valid_fraction"] = invalid > 0 ? static_cast<double>(made) / static_cast<double>(invalid) : 1.0;
+  state.counters["mean_iterations"] = invalid > 0 ? static_cast<double>(iterations) / static_cast<double>(invalid) : 0.0;
+  state.counters["converged_fraction"] = invalid > 0 ? static_cast<double>(converged) / static_cast<double>(invalid) : 1.0;
+  state.counters["mean_moved_deg"] = invalid > 0 ? moved / static_cast<double>(invalid) * kDeg : 0.0;
+  state.counters["max_moved_deg"] = largest * kDeg;
+  // Time per projected (invalid) pose; the valid ones (a check each) are included in the time.
+  state.SetItemsProcessed(state.iterations() * invalid);
+}
+
+const jl::limits::JointLimitModel& synthetic_model() {
+  static const jl::limits::JointLimitModel model = [] {
+    const jl::synthetic::SyntheticArm arm;
+    jl::limits::LearnOptions o;
+    o.couplings = {{"shoulder", "elbow"}};
+    return jl::limits::learn_model({arm.sweep(200000, 1)}, o);
+  }();
+  return model;
+}
+
+void BM_ProjectUniformSynthetic(benchmark::State& state) {
+  project_all(state, synthetic_model(), jl::solver::StepRule::kPriority, true);
+}
+void BM_ProjectUniformSyntheticSimpleStep(benchmark::State& state) {
+  project_all(state, synthetic_model(), jl::solver::StepRule::kSimple, true);
+}
+void BM_ProjectUniformSyntheticSeedOnly(benchmark::State& state) {
+  project_all(state, synthetic_model(), jl::solver::StepRule::kPriority, false);
+}
+
+// A model from a file, e.g. one learned from UI-PRMD (docs/solver.md):
+//   JOINTLIMITS_BENCH_MODEL=uiprmd.json jointlimits_bench --benchmark_filter=ProjectUniformModelFile
+void BM_ProjectUniformModelFile(benchmark::State& state) {
+  const char* path = std::getenv("JOINTLIMITS_BENCH_MODEL");
+  if (path == nullptr) {
+    state.SkipWithError("set JOINTLIMITS_BENCH_MODEL to a model file with shoulder and elbow");
+    return;
+  }
+  static const jl::limits::JointLimitModel model = jl::limits::load_model(path);
+  project_all(state, model, jl::solver::StepRule::kPriority, true);
+}
+
+}  // namespace
+
+BENCHMARK(BM_ProjectUniformSynthetic)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_ProjectUniformSyntheticSimpleStep)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_ProjectUniformSyntheticSeedOnly)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_ProjectUniformModelFile)->Unit(benchmark::kMillisecond)->Iterations(2);
