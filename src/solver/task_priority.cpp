@@ -87,6 +87,16 @@ class Truncated {
  public:
   Truncated(const MatrixXd& a, double tol) {
     if (a.rows() == 0 || a.cols() == 0) return;
+    if (a.rows() == 1) {
+      // One row (a joint-limit constraint): σ = |a|, v = aᵀ/σ, u = 1, no decomposition needed.
+      const double norm = a.row(0).norm();
+      if (norm > 0.0 && norm >= tol) {
+        sigma_ = VectorXd::Constant(1, norm);
+        v_ = a.row(0).transpose() / norm;
+        u_ = MatrixXd::Ones(1, 1);
+      }
+      return;
+    }
     Eigen::JacobiSVD<MatrixXd> svd;
     if (a.rows() > a.cols()) {
       tall_ = true;
