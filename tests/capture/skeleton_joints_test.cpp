@@ -23,10 +23,18 @@ jl::io::SkeletonMotion chain(int frames) {
   m.rate = 100;
   m.first_frame = 5;
   m.frame_count = frames;
-  m.joints = {{"root", -1, {}, {"Xrotation", "Yrotation", "Zrotation"}},
-              {"thigh", 0, {0, -0.4, 0}, {"Xrotation", "Yrotation", "Zrotation"}},
-              {"shin", 1, {0, -0.4, 0}, {"Xrotation"}},
-              {"end", 2, {0, -0.1, 0}, {}}};
+  auto joint = [](std::string name, int parent, Eigen::Vector3d offset, std::vector<std::string> channels) {
+    jl::io::SkeletonJoint j;
+    j.name = std::move(name);
+    j.parent = parent;
+    j.offset = offset;
+    j.channels = std::move(channels);
+    return j;
+  };
+  m.joints = {joint("root", -1, Eigen::Vector3d::Zero(), {"Xrotation", "Yrotation", "Zrotation"}),
+              joint("thigh", 0, {0, -0.4, 0}, {"Xrotation", "Yrotation", "Zrotation"}),
+              joint("shin", 1, {0, -0.4, 0}, {"Xrotation"}),
+              joint("end", 2, {0, -0.1, 0}, {})};
   m.joints[3].end_site = true;
   for (int f = 0; f < frames; ++f) {
     m.local_rotations.push_back(Eigen::Quaterniond::Identity());
