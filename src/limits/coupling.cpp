@@ -143,7 +143,13 @@ Coupling Coupling::learn(const JointLimit& parent, const JointLimit& child, std:
   }
   // The parent's coarse voxel width when it has one, so that keyframe voxels are parent voxels.
   double w0 = parent.learning.coarse_width;
-  if (!(w0 > 0.0) || !std::isfinite(w0)) w0 = std::max((hi - lo).head(dp).maxCoeff(), 1e-6) / 4.0;
+  if (!(w0 > 0.0) || !std::isfinite(w0)) {
+    // The widest used axis (a plain loop: a dynamic-size head() of a fixed 3-vector trips GCC 12's
+    // -Warray-bounds).
+    double span = 1e-6;
+    for (int a = 0; a < dp; ++a) span = std::max(span, hi[a] - lo[a]);
+    w0 = span / 4.0;
+  }
 
   auto grid_at = [&](int depth) { return Grid{lo, w0 / std::ldexp(1.0, depth), dp}; };
   auto nodes_at = [&](int depth) {

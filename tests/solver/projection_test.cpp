@@ -192,7 +192,7 @@ TEST(Projection, RefinementLandsCloserThanTheSeedAndOnTheBoundary) {
   ASSERT_GT(n, 100);
   std::printf("[ refined %.3f rad against seeds %.3f rad over %d poses; %d refinements kept ]\n", sum_refined, sum_seed, n, kept);
   // Far from the valid set the seed is already close to a local optimum: the solver shortens
-  // the moves a little (measured 0.3 %, docs/solver.md); it must never lengthen them.
+  // the moves a little (measured 0.3–1 %, docs/solver.md); it must never lengthen them.
   EXPECT_LT(sum_refined, sum_seed);
   EXPECT_GT(kept, n / 2);
 }
