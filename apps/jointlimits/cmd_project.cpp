@@ -64,6 +64,9 @@ void register_project(CLI::App& app, GlobalOptions& g) {
   cmd->add_option("--max-iterations", st->iterations, "solver iterations per frame")->check(CLI::Range(1, 1000));
   st->input_flags.add_to(*cmd);
   cmd->callback([st, &g]() {
+    if (st->output == "-" && st->moved.empty()) {
+      throw InvalidInputError("project: with -o - (stdout) give the per-frame report a path with --moved PATH");
+    }
     const limits::JointLimitModel model = limits::load_model(st->model);
     const std::vector<capture::Input> inputs = load_inputs({st->input}, st->input_flags, g);
     if (inputs.front().tables.size() != 1) {
