@@ -1,7 +1,6 @@
 #include "jointlimits/field/implicit_field.hpp"
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <numeric>
 #include <sstream>
@@ -224,18 +223,6 @@ FieldSample<D> ImplicitField<D>::evaluate(const Point& p) const {
 }
 
 template <int D>
-template <bool kWithGradient>
-void ImplicitField<D>::evaluate_many(std::span<const ImplicitField* const> fields, const Point& p, FieldSample<D>* out) {
-  constexpr std::size_t kMax = 16;
-  const std::size_t n = std::min(fields.size(), kMax);
-  std::array<Lookup, kMax> q;
-  for (std::size_t f = 0; f < n; ++f) q[f] = Lookup(*fields[f], p);
-  for (std::size_t f = 0; f < n; ++f) q[f].range();
-  for (std::size_t f = 0; f < n; ++f) q[f].gather();
-  for (std::size_t f = 0; f < n; ++f) out[f] = q[f].template sum<kWithGradient>();
-}
-
-template <int D>
 double ImplicitField<D>::value_naive(const Point& p) const {
   double v = 0.0;
   Point g = Point::Zero();
@@ -265,9 +252,5 @@ template FieldSample<2> ImplicitField<2>::Lookup::sum<true>();
 template FieldSample<2> ImplicitField<2>::Lookup::sum<false>();
 template FieldSample<3> ImplicitField<3>::Lookup::sum<true>();
 template FieldSample<3> ImplicitField<3>::Lookup::sum<false>();
-template void ImplicitField<2>::evaluate_many<true>(std::span<const ImplicitField<2>* const>, const Point&, FieldSample<2>*);
-template void ImplicitField<2>::evaluate_many<false>(std::span<const ImplicitField<2>* const>, const Point&, FieldSample<2>*);
-template void ImplicitField<3>::evaluate_many<true>(std::span<const ImplicitField<3>* const>, const Point&, FieldSample<3>*);
-template void ImplicitField<3>::evaluate_many<false>(std::span<const ImplicitField<3>* const>, const Point&, FieldSample<3>*);
 
 }  // namespace jointlimits::field

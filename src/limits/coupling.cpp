@@ -396,7 +396,7 @@ void Coupling::blend(const JointPose& parent, const JointPose& child, const Join
   out.child.gradient.setZero();
   Eigen::Vector3d gx = Eigen::Vector3d::Zero();
   const int used = distinct;
-  // The keyframe fields are evaluated together (their lookups interleaved, field::evaluate_many).
+  // The keyframe fields are evaluated together (their lookups interleaved, field::ImplicitField::Lookup).
   auto blend_fields = [&](auto tag, const auto& point, auto& own_sample) {
     using Field = typename decltype(tag)::type;
     constexpr int D = Field::Point::RowsAtCompileTime;

@@ -52,18 +52,12 @@ class ImplicitField {
   [[nodiscard]] double value(const Point& p) const;
   /// F(p) and ∂F/∂p, through the grid index.
   [[nodiscard]] FieldSample<D> evaluate(const Point& p) const;
-  /// Several fields at the same point at once: out[i] = fields[i]->evaluate(p) (value only when
-  /// kWithGradient is false; the gradient is then left zero). The lookups of all fields are
-  /// interleaved, with prefetches, so that their cache misses overlap: this is how a hierarchy
-  /// blends its keyframe fields. At most 16 fields (the rest are ignored).
-  template <bool kWithGradient>
-  static void evaluate_many(std::span<const ImplicitField* const> fields, const Point& p, FieldSample<D>* out);
 
   /// One lookup split into stages, so that several lookups, of fields of any dimension, can run
-  /// interleaved and overlap their cache misses: construct every lookup (it finds the grid
-  /// cell and prefetches the cell's entry range), then call range() on each (it reads the range
-  /// and prefetches the entries), then gather() on each (it prefetches the primitives), then
-  /// sum(). Skipping range() or gather() only loses the overlap; sum() reads what it needs.
+  /// interleaved and overlap their cache misses (limits::Coupling blends its keyframe fields so):
+  /// construct every lookup (it finds the grid cell and prefetches the cell's entry range), then
+  /// call range() on each (it reads the range and prefetches the entries), then gather() on each
+  /// (it prefetches the primitives), then sum(). Skipping range() or gather() only loses the overlap; sum() reads what it needs.
   /// The field must outlive the lookup.
   class Lookup {
    public:
