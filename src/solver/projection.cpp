@@ -353,25 +353,7 @@ struct Projector::Impl {
           }
         }
       }
-      StepResult step;
-      if (params.rule == StepRule::kPriority) {
-        step = priority_step(levels, n, sp);
-      } else {
-        // Every limit level stacked as one constraint (the paper's step has one).
-        Task stacked;
-        stacked.kind = TaskKind::kInequality;
-        Eigen::Index rows = 0;
-        for (std::size_t l = 0; l + 1 < levels.size(); ++l) rows += levels[l].error.size();
-        stacked.jacobian.resize(rows, n);
-        stacked.error.resize(rows);
-        Eigen::Index r = 0;
-        for (std::size_t l = 0; l + 1 < levels.size(); ++l) {
-          stacked.jacobian.middleRows(r, levels[l].error.size()) = levels[l].jacobian;
-          stacked.error.segment(r, levels[l].error.size()) = levels[l].error;
-          r += levels[l].error.size();
-        }
-        step = simple_step(stacked, levels.back(), n, sp);
-      }
+      const StepResult step = solver::step(levels, n, sp, params.rule);
       if (step.delta.size() != n || !step.delta.allFinite()) {
         out.outcome = Outcome::kInvalidInput;
         break;

@@ -334,6 +334,13 @@ StepResult simple_step(const Task& constraint, const Task& data, int n, const So
   });
 }
 
+StepResult step(std::span<const Task> levels, int n, const SolverParams& params, StepRule rule) {
+  if (rule == StepRule::kPriority) return priority_step(levels, n, params);
+  const std::vector<const Task*> ptrs = pointers(levels);
+  if (!well_formed(ptrs, n, params)) return {};
+  return stacked_simple_checked(ptrs, n, params);
+}
+
 const char* to_string(Outcome o) {
   switch (o) {
     case Outcome::kConverged: return "converged";

@@ -135,6 +135,11 @@ enum class StepRule {
   kSimple,    ///< simple_step: every level but the last stacked as one constraint, the last as data
 };
 
+/// One step by the rule: priority_step over the levels, or (kSimple) simple_step with every
+/// level but the last stacked as one constraint (each level's active rows chosen by clamping)
+/// and the last as data. Malformed input gives an empty delta, as priority_step.
+[[nodiscard]] StepResult step(std::span<const Task> levels, int n, const SolverParams& params, StepRule rule);
+
 /// Iterates linearise → step → apply until converged, stalled or out of iterations. The
 /// configuration is left where the last step put it; a final linearise() produces `unmet`.
 [[nodiscard]] SolveResult solve(const Problem& problem, const SolverParams& params = {}, StepRule rule = StepRule::kPriority);
