@@ -1,5 +1,4 @@
 // jointlimits check --model MODEL.json INPUT... [--json] [--per-frame OUT.csv]
-#include <charconv>
 #include <iostream>
 #include <memory>
 #include <sstream>
@@ -11,12 +10,6 @@
 
 namespace jointlimits::cli {
 namespace {
-
-std::string number(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
 
 double fraction(std::int64_t k, std::int64_t n) { return n > 0 ? static_cast<double>(k) / static_cast<double>(n) : 0.0; }
 

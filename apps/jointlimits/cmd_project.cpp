@@ -1,6 +1,5 @@
 // jointlimits project --model MODEL.json INPUT -o OUT.csv [--moved MOVED.csv] [--json]
 #include <algorithm>
-#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <iostream>
@@ -19,12 +18,6 @@ namespace jointlimits::cli {
 namespace {
 
 constexpr double kDeg = 180.0 / std::numbers::pi;
-
-std::string number(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
 
 // OUT.csv → OUT.moved.csv (or OUT + ".moved.csv" without a .csv suffix).
 std::string moved_path(const std::string& out) {

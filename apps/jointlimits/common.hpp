@@ -72,6 +72,9 @@ std::string inputs_text(const std::vector<capture::Input>& inputs);
 /// True when progress may be printed (stderr is a terminal and not --quiet).
 bool show_progress(const GlobalOptions& g);
 
+/// The shortest decimal form that reads back to the same double (std::to_chars), for CSV cells.
+std::string number(double v);
+
 /// Writes `text` to `path` atomically, or to stdout when path is "-".
 void write_output(const std::string& path, const std::string& text);
 

@@ -29,19 +29,24 @@ JointPose pose_at(const io::PoseColumn& col, Eigen::Index f) {
   return JointPose::of_angle(col.values(0, f));
 }
 
+const JointLimit* limit_for(const JointLimitModel& model, const io::PoseColumn& col) {
+  const JointLimit* j = model.find(col.joint);
+  if (j != nullptr && j->dof() != col.dof) {
+    throw InvalidInputError("joint '" + col.joint + "' has " + std::to_string(col.dof) + " DOF in the pose table but " +
+                            std::to_string(j->dof()) + " in the model");
+  }
+  return j;
+}
+
 TableCheck check_table(const JointLimitModel& model, const io::PoseTable& table) {
   TableCheck out;
   std::vector<const io::PoseColumn*> cols;
   std::vector<const JointLimit*> limits;
   for (const io::PoseColumn& col : table.joints) {
-    const JointLimit* j = model.find(col.joint);
+    const JointLimit* j = limit_for(model, col);
     if (j == nullptr) {
       out.ignored.push_back(col.joint);
       continue;
-    }
-    if (j->dof() != col.dof) {
-      throw InvalidInputError("joint '" + col.joint + "' has " + std::to_string(col.dof) +
-                              " DOF in the pose table but " + std::to_string(j->dof()) + " in the model");
     }
     cols.push_back(&col);
     limits.push_back(j);

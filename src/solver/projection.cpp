@@ -202,29 +202,28 @@ struct Projector::Impl {
     } else {
       const CentreIndex& index = *centres[j];
       const auto want = static_cast<std::size_t>(params.seed_candidates);
+      // The first `want` valid candidates, in order.
+      auto keep_valid = [&](std::vector<JointPose>& c) {
+        std::vector<JointPose> ok;
+        for (const JointPose& p : c) {
+          if (valid_at(p)) ok.push_back(p);
+          if (ok.size() >= want) break;
+        }
+        c = std::move(ok);
+      };
       // A coupled child: first the centres of the keyframe that holds at the parent's pose
       // (inside its conditioned field where that keyframe dominates the blend), nearest first.
       if (tasks.parent_of(j) >= 0) {
         const limits::Keyframe& k = tasks.coupling(j)->keyframe_at(poses[static_cast<std::size_t>(tasks.parent_of(j))]);
         keyframe_centres(k.limit, start, 4 * want, candidates);
-        std::vector<JointPose> ok;
-        for (const JointPose& c : candidates) {
-          if (valid_at(c)) ok.push_back(c);
-          if (ok.size() >= want) break;
-        }
-        candidates = std::move(ok);
+        keep_valid(candidates);
       }
       // The joint's own centres are inside its own field; a coupled child's must satisfy the
       // conditioned limit too: search wider, then everything.
       for (std::size_t k : {want, 8 * want + 24, index.size()}) {
         if (!candidates.empty()) break;
         index.nearest(start, k, candidates);
-        std::vector<JointPose> ok;
-        for (const JointPose& c : candidates) {
-          if (valid_at(c)) ok.push_back(c);
-          if (ok.size() >= want) break;
-        }
-        candidates = std::move(ok);
+        keep_valid(candidates);
         if (k >= index.size()) break;
       }
     }
@@ -487,14 +486,9 @@ TableProjection project_table(const limits::JointLimitModel& model, const io::Po
   std::vector<std::size_t> cols;  // table columns the model knows
   for (std::size_t c = 0; c < table.joints.size(); ++c) {
     const io::PoseColumn& col = table.joints[c];
-    const limits::JointLimit* l = model.find(col.joint);
-    if (l == nullptr) {
+    if (limits::limit_for(model, col) == nullptr) {
       out.ignored.push_back(col.joint);
       continue;
-    }
-    if (l->dof() != col.dof) {
-      throw InvalidInputError("joint '" + col.joint + "' has " + std::to_string(col.dof) + " DOF in the pose table but " +
-                              std::to_string(l->dof()) + " in the model");
     }
     cols.push_back(c);
     out.joints.push_back(col.joint);

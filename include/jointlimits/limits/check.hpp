@@ -18,6 +18,10 @@ namespace jointlimits::limits {
 /// The pose of a column at frame f (the column must be known there).
 [[nodiscard]] JointPose pose_at(const io::PoseColumn& column, Eigen::Index f);
 
+/// The model's limit of a pose-table column; nullptr when the model does not know the joint.
+/// @throws InvalidInputError if the joint has another DOF in the model (the message names both).
+[[nodiscard]] const JointLimit* limit_for(const JointLimitModel& model, const io::PoseColumn& column);
+
 /// Per-frame results of one table.
 struct TableCheck {
   /// Joints present in both the table and the model, in table order.
