@@ -8,6 +8,7 @@
 #endif
 #include "jointlimits/solver/task_priority.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/QR>
 #include <Eigen/SVD>
 #if defined(__GNUC__) && !defined(__clang__)
@@ -77,70 +78,155 @@ ActiveRows select_rows(const Task& t, const SolverParams& p, const std::vector<c
   return out;
 }
 
-/// A = U Σ Vᵀ truncated to the singular values the rank-revealing pseudo-inverse keeps (σ > 0,
-/// σ ≥ tol · σ_max and σ ≥ tol). A tall A (m > n) is first reduced to its n × n triangular factor
-/// (A = Q R, Householder): R has A's singular values and right vectors, so only n × n matrices are
-/// decomposed and Q is applied reflector by reflector, never formed. (Decomposing AᵀA instead
-/// would square the condition number: an exactly projected-out direction would show up with a
-/// singular value ≈ √ε_mach · σ_max, above the default cut-off, and trigger damping.)
-class Truncated {
+/// The truncated singular value decomposition B = U Σ Wᵀ (m × k) that the rank-revealing
+/// pseudo-inverse keeps: σ > 0, σ ≥ tol · σ_max and σ ≥ tol. B is one level's active rows in the
+/// coordinates of an orthonormal basis N of the higher levels' null space (B = J N), so a
+/// direction a higher level removed is not among B's columns at all, and B's small singular
+/// values are the level's own.
+///
+/// Three ways, cheapest first:
+/// - one row (a joint-limit constraint): σ = |b|, w = bᵀ/σ;
+/// - well conditioned (every eigenvalue of the smaller Gram matrix, BᵀB or BBᵀ, at least
+///   kGramRatio times the largest, i.e. σ_min/σ_max ≥ 10⁻⁴): a symmetric eigensolver on that
+///   Gram matrix, 5–10 times faster than the SVD. The squared conditioning costs at most
+///   ε_mach κ² ≤ 10⁻⁸ relative accuracy there;
+/// - otherwise (rank-deficient or ill-conditioned) the Jacobi SVD, after a Householder QR when B
+///   is tall (the SVD of the k × k factor R; Qᵀ applied reflector by reflector, never formed).
+class Spectral {
  public:
-  Truncated(const MatrixXd& a, double tol) {
-    if (a.rows() == 0 || a.cols() == 0) return;
-    if (a.rows() == 1) {
-      // One row (a joint-limit constraint): σ = |a|, v = aᵀ/σ, u = 1, no decomposition needed.
-      const double norm = a.row(0).norm();
+  Spectral(const MatrixXd& b, double tol) : k_(b.cols()) {
+    if (b.rows() == 0 || b.cols() == 0) return;
+    if (b.rows() == 1) {
+      const double norm = b.row(0).norm();
       if (norm > 0.0 && norm >= tol) {
+        way_ = Way::kRow;
         sigma_ = VectorXd::Constant(1, norm);
-        v_ = a.row(0).transpose() / norm;
-        u_ = MatrixXd::Ones(1, 1);
+        w_ = b.row(0).transpose() / norm;
       }
       return;
     }
-    Eigen::JacobiSVD<MatrixXd> svd;
-    if (a.rows() > a.cols()) {
-      tall_ = true;
-      qr_.compute(a);
-      const MatrixXd r = qr_.matrixQR().topRows(a.cols()).triangularView<Eigen::Upper>();
-      svd.compute(r, Eigen::ComputeThinU | Eigen::ComputeThinV);
-    } else {
-      svd.compute(a, Eigen::ComputeThinU | Eigen::ComputeThinV);
-    }
-    const VectorXd& s = svd.singularValues();  // decreasing
-    const double largest = s(0);
-    Index kept = 0;
-    while (kept < s.size() && s(kept) > 0.0 && s(kept) >= tol * largest && s(kept) >= tol) ++kept;
-    sigma_ = s.head(kept);
-    v_ = svd.matrixV().leftCols(kept);
-    u_ = svd.matrixU().leftCols(kept);
+    if (gram(b, tol)) return;
+    svd(b, tol);
   }
 
   [[nodiscard]] Index rank() const { return sigma_.size(); }
-  [[nodiscard]] const VectorXd& sigma() const { return sigma_; }
-  [[nodiscard]] const MatrixXd& v() const { return v_; }
+  [[nodiscard]] const VectorXd& sigma() const { return sigma_; }  // kept, decreasing
 
-  /// Σ w(σ) v uᵀ r over the kept singular values, w(σ) = σ / (σ² + λ²): the damped pseudo-inverse
-  /// (λ² > 0) or the undamped one (λ² = 0, w = 1/σ) applied to r. Requires rank() > 0.
-  [[nodiscard]] VectorXd apply_pinv(const VectorXd& r, double lambda2) const {
-    VectorXd c;
-    if (tall_) {
-      const VectorXd qtr = qr_.householderQ().adjoint() * r;
-      c = u_.transpose() * qtr.head(u_.rows());
-    } else {
-      c = u_.transpose() * r;
+  /// Σ w(σ) w_i u_iᵀ r over the kept singular values (a k-vector), w(σ) = σ / (σ² + λ²): the
+  /// damped pseudo-inverse (λ² > 0) or the undamped one (λ² = 0, w = 1/σ) applied to r.
+  [[nodiscard]] VectorXd apply_pinv(const MatrixXd& b, const VectorXd& r, double lambda2) const {
+    switch (way_) {
+      case Way::kNone: return VectorXd::Zero(k_);
+      case Way::kRow: {
+        const double s = sigma_(0);
+        return w_ * (r(0) * (lambda2 > 0.0 ? s / (s * s + lambda2) : 1.0 / s));
+      }
+      case Way::kTall: {  // B = U Σ Wᵀ with U = B W Σ⁻¹: Σ w(σ) w uᵀ r = W diag(1/(σ² + λ²)) Wᵀ Bᵀ r
+        const auto kept = w_.leftCols(rank());
+        VectorXd c = kept.transpose() * (b.transpose() * r);
+        for (Index i = 0; i < c.size(); ++i) c(i) /= sigma_(i) * sigma_(i) + lambda2;
+        return kept * c;
+      }
+      case Way::kWide: {  // BBᵀ = U Σ² Uᵀ, W = Bᵀ U Σ⁻¹: Σ w(σ) w uᵀ r = Bᵀ U diag(1/(σ² + λ²)) Uᵀ r
+        VectorXd c = u_.transpose() * r;
+        for (Index i = 0; i < c.size(); ++i) c(i) /= sigma_(i) * sigma_(i) + lambda2;
+        return b.transpose() * (u_ * c);
+      }
+      case Way::kSvd: {
+        VectorXd c;
+        if (tall_) {
+          const VectorXd qtr = qr_.householderQ().adjoint() * r;
+          c = u_.transpose() * qtr.head(u_.rows());
+        } else {
+          c = u_.transpose() * r;
+        }
+        for (Index i = 0; i < c.size(); ++i) {
+          const double s = sigma_(i);
+          c(i) *= lambda2 > 0.0 ? s / (s * s + lambda2) : 1.0 / s;
+        }
+        return w_.leftCols(rank()) * c;
+      }
     }
-    for (Index k = 0; k < c.size(); ++k) {
-      const double s = sigma_(k);
-      c(k) *= lambda2 > 0.0 ? s / (s * s + lambda2) : 1.0 / s;
-    }
-    return v_ * c;
+    return VectorXd::Zero(k_);
+  }
+
+  /// An orthonormal basis (k × (k − rank)) of the directions the kept right vectors leave.
+  [[nodiscard]] MatrixXd complement() const {
+    if (rank() == 0) return MatrixXd::Identity(k_, k_);
+    if (w_.cols() == k_) return w_.rightCols(k_ - rank());  // a full set of right vectors
+    // The kept vectors alone (one row, or wide): the last columns of a Householder basis of them.
+    const Eigen::HouseholderQR<MatrixXd> qr(w_);
+    return (qr.householderQ() * MatrixXd::Identity(k_, k_)).rightCols(k_ - rank());
   }
 
  private:
+  static constexpr double kGramRatio = 1e-8;
+  enum class Way { kNone, kRow, kTall, kWide, kSvd };
+
+  // The kept prefix of decreasing singular values.
+  static Index kept_count(const VectorXd& s, double tol) {
+    if (s.size() == 0) return 0;
+    const double largest = s(0);
+    Index kept = 0;
+    while (kept < s.size() && s(kept) > 0.0 && s(kept) >= tol * largest && s(kept) >= tol) ++kept;
+    return kept;
+  }
+
+  // The eigensolver way; false (nothing set) when the Gram matrix is not well conditioned.
+  bool gram(const MatrixXd& b, double tol) {
+    const bool tall = b.rows() >= b.cols();
+    const MatrixXd g = tall ? MatrixXd(b.transpose() * b) : MatrixXd(b * b.transpose());
+    const Eigen::SelfAdjointEigenSolver<MatrixXd> es(g);
+    if (es.info() != Eigen::Success) return false;
+    const VectorXd& l = es.eigenvalues();  // increasing
+    const Index p = l.size();
+    if (!(l(p - 1) > 0.0) || !(l(0) >= kGramRatio * l(p - 1))) return false;
+    VectorXd s(p);
+    MatrixXd vectors(p, p);
+    for (Index i = 0; i < p; ++i) {
+      s(i) = std::sqrt(l(p - 1 - i));
+      vectors.col(i) = es.eigenvectors().col(p - 1 - i);
+    }
+    const Index kept = kept_count(s, tol);
+    sigma_ = s.head(kept);
+    if (kept == 0) return true;
+    if (tall) {
+      way_ = Way::kTall;
+      w_ = std::move(vectors);
+    } else {
+      way_ = Way::kWide;
+      u_ = vectors.leftCols(kept);
+      w_ = b.transpose() * u_;
+      for (Index i = 0; i < kept; ++i) w_.col(i) /= sigma_(i);
+    }
+    return true;
+  }
+
+  void svd(const MatrixXd& b, double tol) {
+    Eigen::JacobiSVD<MatrixXd> svd;
+    if (b.rows() > b.cols()) {
+      tall_ = true;
+      qr_.compute(b);
+      const MatrixXd r = qr_.matrixQR().topRows(b.cols()).triangularView<Eigen::Upper>();
+      svd.compute(r, Eigen::ComputeThinU | Eigen::ComputeFullV);
+    } else {
+      svd.compute(b, Eigen::ComputeThinU | Eigen::ComputeFullV);
+    }
+    const Index kept = kept_count(svd.singularValues(), tol);
+    sigma_ = svd.singularValues().head(kept);
+    if (kept == 0) return;
+    way_ = Way::kSvd;
+    w_ = svd.matrixV();
+    u_ = svd.matrixU().leftCols(kept);
+  }
+
+  Index k_ = 0;
+  Way way_ = Way::kNone;
   bool tall_ = false;
   Eigen::HouseholderQR<MatrixXd> qr_;
   VectorXd sigma_;
-  MatrixXd v_, u_;
+  MatrixXd w_;  // right vectors: all k (kTall, kSvd) or the kept ones (kRow, kWide)
+  MatrixXd u_;  // left vectors of the kept values (kWide, kSvd)
 };
 
 /// λ² of the damping rule for a level whose smallest kept singular value is sigma_min.
@@ -155,11 +241,10 @@ double damping_squared(double sigma_min, const SolverParams& p) {
   return std::max(l2, floor * floor);
 }
 
-/// P ← P − V Vᵀ, symmetrised.
-void remove_from_projector(MatrixXd& projector, const MatrixXd& v) {
-  projector.noalias() -= v * v.transpose();
-  MatrixXd sym = 0.5 * (projector + projector.transpose());
-  projector.swap(sym);
+/// P = N Nᵀ of an orthonormal basis N of the remaining null space, symmetrised.
+MatrixXd projector_of(const MatrixXd& basis) {
+  const MatrixXd p = basis * basis.transpose();
+  return 0.5 * (p + p.transpose());
 }
 
 /// A result that is not finite (an overflow from huge but finite inputs) is reported as malformed.
@@ -203,31 +288,38 @@ Compressed compress(const std::vector<const Task*>& levels, int n) {
   return out;
 }
 
-/// One pass of the recursive scheme with fixed active rows.
+/// One pass of the recursive scheme with fixed active rows. P_{i−1} is kept as an orthonormal
+/// basis N of its range (P = N Nᵀ, N = I at the top): J_i P_{i−1} and J_i N have the same
+/// singular values, and right vectors V = N W, so each level decomposes the m_i × k matrix J_i N
+/// (Spectral) and the basis shrinks to N times the complement of its kept W.
 StepResult priority_pass(const Compressed& c, int n, const SolverParams& p, const Clamped& clamped) {
   const std::vector<const Task*>& levels = c.levels;
   StepResult out;
   out.delta = VectorXd::Zero(n);
-  out.projector = MatrixXd::Identity(n, n);
+  MatrixXd basis = MatrixXd::Identity(n, n);
   out.levels.reserve(levels.size());
   for (std::size_t i = 0; i < levels.size(); ++i) {
     const ActiveRows rows = select_rows(*levels[i], p, clamped[i]);
     LevelReport rep;
     rep.active_rows = levels[i]->kind == TaskKind::kEquality ? c.rows[i] : static_cast<int>(rows.jacobian.rows());
     if (rows.jacobian.rows() > 0) {
-      const Truncated a(rows.jacobian * out.projector, p.rank_tolerance);
-      rep.rank = static_cast<int>(a.rank());
-      if (a.rank() > 0) {
-        rep.sigma_min = a.sigma()(a.rank() - 1);
-        const double l2 = damping_squared(rep.sigma_min, p);
-        rep.damping = std::sqrt(l2);
-        out.delta += a.apply_pinv(rows.target - rows.jacobian * out.delta, l2);
-        remove_from_projector(out.projector, a.v());
+      if (basis.cols() > 0) {
+        const MatrixXd b = rows.jacobian * basis;
+        const Spectral a(b, p.rank_tolerance);
+        rep.rank = static_cast<int>(a.rank());
+        if (a.rank() > 0) {
+          rep.sigma_min = a.sigma()(a.rank() - 1);
+          const double l2 = damping_squared(rep.sigma_min, p);
+          rep.damping = std::sqrt(l2);
+          out.delta += basis * a.apply_pinv(b, rows.target - rows.jacobian * out.delta, l2);
+          basis = basis * a.complement();
+        }
       }
       rep.residual = std::sqrt((rows.target - rows.jacobian * out.delta).squaredNorm() + c.tail2[i]);
     }
     out.levels.push_back(rep);
   }
+  out.projector = projector_of(basis);
   return checked(std::move(out));
 }
 
@@ -241,25 +333,25 @@ StepResult simple_pass(const ActiveRows& c, const ActiveRows& d, int d_rows, dou
   LevelReport rc, rd;
   rc.active_rows = static_cast<int>(c.jacobian.rows());
   if (rc.active_rows > 0) {
-    const Truncated a(c.jacobian, p.rank_tolerance);
+    const Spectral a(c.jacobian, p.rank_tolerance);
     rc.rank = static_cast<int>(a.rank());
     if (a.rank() > 0) {
       rc.sigma_min = a.sigma()(a.rank() - 1);
-      dc = a.apply_pinv(c.target, 0.0);
-      remove_from_projector(out.projector, a.v());
+      dc = a.apply_pinv(c.jacobian, c.target, 0.0);
+      out.projector = projector_of(a.complement());
     }
     rc.residual = (c.target - c.jacobian * dc).norm();
   }
   // The data level is decomposed alone (not projected): its rank, σ_min and λ are those of J_d.
   rd.active_rows = d_rows;
   if (d.jacobian.rows() > 0) {
-    const Truncated a(d.jacobian, p.rank_tolerance);
+    const Spectral a(d.jacobian, p.rank_tolerance);
     rd.rank = static_cast<int>(a.rank());
     if (a.rank() > 0) {
       rd.sigma_min = a.sigma()(a.rank() - 1);
       const double l2 = damping_squared(rd.sigma_min, p);
       rd.damping = std::sqrt(l2);
-      d0 = a.apply_pinv(d.target, l2);
+      d0 = a.apply_pinv(d.jacobian, d.target, l2);
     }
   }
   out.delta = dc + out.projector * d0;

@@ -410,6 +410,77 @@ TEST(TaskPriorityDataTerm, ManyRowsMatchTheNormalEquationsInTheNullSpace) {
   EXPECT_GT((damped - expected).norm(), 1e-4);  // the floor does change the step
 }
 
+/// The recursion of the header, computed the plain way: the Jacobi SVD of J_i P_{i−1} with P an
+/// n × n matrix (equality levels only).
+js::StepResult reference_step(const std::vector<js::Task>& levels, int n, const js::SolverParams& p) {
+  js::StepResult out;
+  out.delta = VectorXd::Zero(n);
+  out.projector = MatrixXd::Identity(n, n);
+  for (const js::Task& t : levels) {
+    const MatrixXd a = t.jacobian * out.projector;
+    const Eigen::JacobiSVD<MatrixXd> svd(a, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    const VectorXd& s = svd.singularValues();
+    Eigen::Index kept = 0;
+    while (kept < s.size() && s(kept) > 0.0 && s(kept) >= p.rank_tolerance * s(0) && s(kept) >= p.rank_tolerance) ++kept;
+    js::LevelReport rep;
+    rep.rank = static_cast<int>(kept);
+    if (kept > 0) {
+      rep.sigma_min = s(kept - 1);
+      double l2 = 0.0;
+      if (rep.sigma_min < p.singular_region) {
+        const double q = rep.sigma_min / p.singular_region;
+        l2 = (1.0 - q * q) * p.max_damping * p.max_damping;
+      }
+      l2 = std::max(l2, p.min_damping * p.min_damping);
+      rep.damping = std::sqrt(l2);
+      const MatrixXd u = svd.matrixU().leftCols(kept), v = svd.matrixV().leftCols(kept);
+      VectorXd c = u.transpose() * (t.error - t.jacobian * out.delta);
+      for (Eigen::Index i = 0; i < kept; ++i) c(i) *= s(i) / (s(i) * s(i) + l2);
+      out.delta += v * c;
+      out.projector -= v * v.transpose();
+    }
+    out.levels.push_back(rep);
+  }
+  return out;
+}
+
+// Each level is decomposed one of three ways (one row; an eigensolver on the Gram matrix when it
+// is well conditioned; else the SVD): all must agree with the plain SVD formula, on either side
+// of the switch (σ_min/σ_max = 10⁻⁴), for wide, square and tall levels.
+TEST(TaskPriorityDecomposition, MatchesThePlainSvdFormulaOnEitherSideOfTheSwitch) {
+  const int n = 7;
+  int cases = 0;
+  for (const double weakest : {0.5, 3e-3, 2e-4, 5e-5, 1e-6}) {
+    for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+      std::mt19937_64 rng(100 * seed + static_cast<std::uint64_t>(-std::log10(weakest) * 10));
+      std::vector<js::Task> levels;
+      levels.push_back(equality(random_matrix(rng, 1, n), random_vector(rng, 1), "one row"));
+      levels.push_back(equality(with_singular_values(rng, 2, n, (VectorXd(2) << 1.0, weakest).finished()),
+                                random_vector(rng, 2), "wide"));
+      levels.push_back(equality(with_singular_values(rng, 6, n, (VectorXd(3) << 2.0, 1.0, weakest).finished()),
+                                random_vector(rng, 6), "tall, rank 3 of 6 rows"));
+      levels.push_back(equality(random_matrix(rng, 9, n), random_vector(rng, 9), "the rest"));
+      for (const double floor : {0.0, 0.05}) {
+        js::SolverParams params;
+        params.min_damping = floor;
+        const js::StepResult s = js::priority_step(levels, n, params);
+        const js::StepResult ref = reference_step(levels, n, params);
+        ASSERT_EQ(s.delta.size(), n);
+        EXPECT_LT((s.delta - ref.delta).norm(), 1e-7 * (1.0 + ref.delta.norm())) << weakest << " seed " << seed;
+        EXPECT_LT((s.projector - ref.projector).norm(), 1e-8) << weakest << " seed " << seed;
+        for (std::size_t i = 0; i < levels.size(); ++i) {
+          EXPECT_EQ(s.levels[i].rank, ref.levels[i].rank) << weakest << " seed " << seed << " level " << i;
+          EXPECT_NEAR(s.levels[i].sigma_min, ref.levels[i].sigma_min, 1e-8 * (1.0 + ref.levels[i].sigma_min))
+              << weakest << " seed " << seed << " level " << i;
+          EXPECT_NEAR(s.levels[i].damping, ref.levels[i].damping, 1e-8) << weakest << " seed " << seed << " level " << i;
+        }
+        ++cases;
+      }
+    }
+  }
+  EXPECT_EQ(cases, 60);
+}
+
 // ---------------------------------------------------------------------------------------------
 // 7. Malformed input
 
