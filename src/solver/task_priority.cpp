@@ -84,79 +84,118 @@ ActiveRows select_rows(const Task& t, const SolverParams& p, const std::vector<c
 /// direction a higher level removed is not among B's columns at all, and B's small singular
 /// values are the level's own.
 ///
-/// Three ways, cheapest first:
-/// - one row (a joint-limit constraint): σ = |b|, w = bᵀ/σ;
-/// - well conditioned (every eigenvalue of the smaller Gram matrix, BᵀB or BBᵀ, at least
+/// Exactly zero rows and columns of B are set aside first: they carry exact zero singular values
+/// (a zero column j has the right vector e_j), so only the compact rest C is decomposed. (A
+/// tracker's data level has whole zero blocks: the degrees of freedom of a limb no point
+/// explains.) The complement keeps the set-aside e_j as they are, so the basis N stays a unit
+/// vector in every coordinate no level has touched, and the zero columns of J stay zero columns
+/// of J N further down. C is decomposed in one of three ways, cheapest first:
+/// - one row (a joint-limit constraint): σ = |c|, w = cᵀ/σ;
+/// - well conditioned (every eigenvalue of the smaller Gram matrix, CᵀC or CCᵀ, at least
 ///   kGramRatio times the largest, i.e. σ_min/σ_max ≥ 10⁻⁴): a symmetric eigensolver on that
 ///   Gram matrix, 5–10 times faster than the SVD. The squared conditioning costs at most
 ///   ε_mach κ² ≤ 10⁻⁸ relative accuracy there;
-/// - otherwise (rank-deficient or ill-conditioned) the Jacobi SVD, after a Householder QR when B
-///   is tall (the SVD of the k × k factor R; Qᵀ applied reflector by reflector, never formed).
+/// - otherwise (rank-deficient or ill-conditioned) the Jacobi SVD, after a Householder QR when C
+///   is tall (the SVD of its square factor R; Qᵀ applied reflector by reflector, never formed).
 class Spectral {
  public:
   Spectral(const MatrixXd& b, double tol) : k_(b.cols()) {
-    if (b.rows() == 0 || b.cols() == 0) return;
-    if (b.rows() == 1) {
-      const double norm = b.row(0).norm();
-      if (norm > 0.0 && norm >= tol) {
+    for (Index i = 0; i < b.rows(); ++i) {
+      if (!b.row(i).isZero(0.0)) rows_.push_back(i);
+    }
+    for (Index j = 0; j < b.cols(); ++j) {
+      if (!b.col(j).isZero(0.0)) cols_.push_back(j);
+    }
+    if (rows_.empty() || cols_.empty()) return;
+    c_ = b(rows_, cols_);
+    if (c_.rows() == 1) {
+      const double norm = c_.row(0).norm();
+      if (norm > 0.0 && norm >= tol) {  // > 0: a row of subnormal entries can have a zero norm
         way_ = Way::kRow;
         sigma_ = VectorXd::Constant(1, norm);
-        w_ = b.row(0).transpose() / norm;
+        w_ = c_.row(0).transpose() / norm;
       }
       return;
     }
-    if (gram(b, tol)) return;
-    svd(b, tol);
+    if (gram(tol)) return;
+    svd(tol);
   }
 
   [[nodiscard]] Index rank() const { return sigma_.size(); }
   [[nodiscard]] const VectorXd& sigma() const { return sigma_; }  // kept, decreasing
 
   /// Σ w(σ) w_i u_iᵀ r over the kept singular values (a k-vector), w(σ) = σ / (σ² + λ²): the
-  /// damped pseudo-inverse (λ² > 0) or the undamped one (λ² = 0, w = 1/σ) applied to r.
-  [[nodiscard]] VectorXd apply_pinv(const MatrixXd& b, const VectorXd& r, double lambda2) const {
+  /// damped pseudo-inverse (λ² > 0) or the undamped one (λ² = 0, w = 1/σ) applied to r (m).
+  [[nodiscard]] VectorXd apply_pinv(const VectorXd& r, double lambda2) const {
+    VectorXd out = VectorXd::Zero(k_);
+    if (rank() == 0) return out;
+    const VectorXd rc = r(rows_);
+    VectorXd x;
     switch (way_) {
-      case Way::kNone: return VectorXd::Zero(k_);
+      case Way::kNone: return out;
       case Way::kRow: {
         const double s = sigma_(0);
-        return w_ * (r(0) * (lambda2 > 0.0 ? s / (s * s + lambda2) : 1.0 / s));
+        x = w_ * (rc(0) * (lambda2 > 0.0 ? s / (s * s + lambda2) : 1.0 / s));
+        break;
       }
-      case Way::kTall: {  // B = U Σ Wᵀ with U = B W Σ⁻¹: Σ w(σ) w uᵀ r = W diag(1/(σ² + λ²)) Wᵀ Bᵀ r
+      case Way::kTall: {  // C = U Σ Wᵀ with U = C W Σ⁻¹: Σ w(σ) w uᵀ r = W diag(1/(σ² + λ²)) Wᵀ Cᵀ r
         const auto kept = w_.leftCols(rank());
-        VectorXd c = kept.transpose() * (b.transpose() * r);
+        VectorXd c = kept.transpose() * (c_.transpose() * rc);
         for (Index i = 0; i < c.size(); ++i) c(i) /= sigma_(i) * sigma_(i) + lambda2;
-        return kept * c;
+        x = kept * c;
+        break;
       }
-      case Way::kWide: {  // BBᵀ = U Σ² Uᵀ, W = Bᵀ U Σ⁻¹: Σ w(σ) w uᵀ r = Bᵀ U diag(1/(σ² + λ²)) Uᵀ r
-        VectorXd c = u_.transpose() * r;
+      case Way::kWide: {  // CCᵀ = U Σ² Uᵀ, W = Cᵀ U Σ⁻¹: Σ w(σ) w uᵀ r = Cᵀ U diag(1/(σ² + λ²)) Uᵀ r
+        VectorXd c = u_.transpose() * rc;
         for (Index i = 0; i < c.size(); ++i) c(i) /= sigma_(i) * sigma_(i) + lambda2;
-        return b.transpose() * (u_ * c);
+        x = c_.transpose() * (u_ * c);
+        break;
       }
       case Way::kSvd: {
         VectorXd c;
         if (tall_) {
-          const VectorXd qtr = qr_.householderQ().adjoint() * r;
+          const VectorXd qtr = qr_.householderQ().adjoint() * rc;
           c = u_.transpose() * qtr.head(u_.rows());
         } else {
-          c = u_.transpose() * r;
+          c = u_.transpose() * rc;
         }
         for (Index i = 0; i < c.size(); ++i) {
           const double s = sigma_(i);
           c(i) *= lambda2 > 0.0 ? s / (s * s + lambda2) : 1.0 / s;
         }
-        return w_.leftCols(rank()) * c;
+        x = w_.leftCols(rank()) * c;
+        break;
       }
     }
-    return VectorXd::Zero(k_);
+    out(cols_) = x;
+    return out;
   }
 
-  /// An orthonormal basis (k × (k − rank)) of the directions the kept right vectors leave.
+  /// An orthonormal basis (k × (k − rank)) of the directions the kept right vectors leave: the
+  /// unit vectors of the set-aside zero columns first, then the compact complement.
   [[nodiscard]] MatrixXd complement() const {
     if (rank() == 0) return MatrixXd::Identity(k_, k_);
-    if (w_.cols() == k_) return w_.rightCols(k_ - rank());  // a full set of right vectors
-    // The kept vectors alone (one row, or wide): the last columns of a Householder basis of them.
-    const Eigen::HouseholderQR<MatrixXd> qr(w_);
-    return (qr.householderQ() * MatrixXd::Identity(k_, k_)).rightCols(k_ - rank());
+    const auto kc = static_cast<Index>(cols_.size());
+    MatrixXd compact;
+    if (w_.cols() == kc) {
+      compact = w_.rightCols(kc - rank());  // a full set of right vectors
+    } else {
+      // The kept vectors alone (one row, or wide): the last columns of a Householder basis of them.
+      const Eigen::HouseholderQR<MatrixXd> qr(w_);
+      compact = (qr.householderQ() * MatrixXd::Identity(kc, kc)).rightCols(kc - rank());
+    }
+    MatrixXd out = MatrixXd::Zero(k_, k_ - rank());
+    Index col = 0;
+    std::size_t next = 0;
+    for (Index j = 0; j < k_; ++j) {
+      if (next < cols_.size() && cols_[next] == j) {
+        ++next;
+      } else {
+        out(j, col++) = 1.0;
+      }
+    }
+    out(cols_, Eigen::seqN(col, compact.cols())) = compact;
+    return out;
   }
 
  private:
@@ -173,9 +212,9 @@ class Spectral {
   }
 
   // The eigensolver way; false (nothing set) when the Gram matrix is not well conditioned.
-  bool gram(const MatrixXd& b, double tol) {
-    const bool tall = b.rows() >= b.cols();
-    const MatrixXd g = tall ? MatrixXd(b.transpose() * b) : MatrixXd(b * b.transpose());
+  bool gram(double tol) {
+    const bool tall = c_.rows() >= c_.cols();
+    const MatrixXd g = tall ? MatrixXd(c_.transpose() * c_) : MatrixXd(c_ * c_.transpose());
     const Eigen::SelfAdjointEigenSolver<MatrixXd> es(g);
     if (es.info() != Eigen::Success) return false;
     const VectorXd& l = es.eigenvalues();  // increasing
@@ -196,21 +235,21 @@ class Spectral {
     } else {
       way_ = Way::kWide;
       u_ = vectors.leftCols(kept);
-      w_ = b.transpose() * u_;
+      w_ = c_.transpose() * u_;
       for (Index i = 0; i < kept; ++i) w_.col(i) /= sigma_(i);
     }
     return true;
   }
 
-  void svd(const MatrixXd& b, double tol) {
+  void svd(double tol) {
     Eigen::JacobiSVD<MatrixXd> svd;
-    if (b.rows() > b.cols()) {
+    if (c_.rows() > c_.cols()) {
       tall_ = true;
-      qr_.compute(b);
-      const MatrixXd r = qr_.matrixQR().topRows(b.cols()).triangularView<Eigen::Upper>();
+      qr_.compute(c_);
+      const MatrixXd r = qr_.matrixQR().topRows(c_.cols()).triangularView<Eigen::Upper>();
       svd.compute(r, Eigen::ComputeThinU | Eigen::ComputeFullV);
     } else {
-      svd.compute(b, Eigen::ComputeThinU | Eigen::ComputeFullV);
+      svd.compute(c_, Eigen::ComputeThinU | Eigen::ComputeFullV);
     }
     const Index kept = kept_count(svd.singularValues(), tol);
     sigma_ = svd.singularValues().head(kept);
@@ -221,12 +260,14 @@ class Spectral {
   }
 
   Index k_ = 0;
+  std::vector<Index> rows_, cols_;  // B's nonzero rows and columns
+  MatrixXd c_;                      // B(rows_, cols_)
   Way way_ = Way::kNone;
   bool tall_ = false;
   Eigen::HouseholderQR<MatrixXd> qr_;
   VectorXd sigma_;
-  MatrixXd w_;  // right vectors: all k (kTall, kSvd) or the kept ones (kRow, kWide)
-  MatrixXd u_;  // left vectors of the kept values (kWide, kSvd)
+  MatrixXd w_;  // right vectors (compact): all of them (kTall, kSvd) or the kept ones (kRow, kWide)
+  MatrixXd u_;  // left vectors (compact) of the kept values (kWide, kSvd)
 };
 
 /// λ² of the damping rule for a level whose smallest kept singular value is sigma_min.
@@ -311,7 +352,7 @@ StepResult priority_pass(const Compressed& c, int n, const SolverParams& p, cons
           rep.sigma_min = a.sigma()(a.rank() - 1);
           const double l2 = damping_squared(rep.sigma_min, p);
           rep.damping = std::sqrt(l2);
-          out.delta += basis * a.apply_pinv(b, rows.target - rows.jacobian * out.delta, l2);
+          out.delta += basis * a.apply_pinv(rows.target - rows.jacobian * out.delta, l2);
           basis = basis * a.complement();
         }
       }
@@ -337,7 +378,7 @@ StepResult simple_pass(const ActiveRows& c, const ActiveRows& d, int d_rows, dou
     rc.rank = static_cast<int>(a.rank());
     if (a.rank() > 0) {
       rc.sigma_min = a.sigma()(a.rank() - 1);
-      dc = a.apply_pinv(c.jacobian, c.target, 0.0);
+      dc = a.apply_pinv(c.target, 0.0);
       out.projector = projector_of(a.complement());
     }
     rc.residual = (c.target - c.jacobian * dc).norm();
@@ -351,7 +392,7 @@ StepResult simple_pass(const ActiveRows& c, const ActiveRows& d, int d_rows, dou
       rd.sigma_min = a.sigma()(a.rank() - 1);
       const double l2 = damping_squared(rd.sigma_min, p);
       rd.damping = std::sqrt(l2);
-      d0 = a.apply_pinv(d.jacobian, d.target, l2);
+      d0 = a.apply_pinv(d.target, l2);
     }
   }
   out.delta = dc + out.projector * d0;

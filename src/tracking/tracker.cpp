@@ -224,19 +224,29 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
   };
 
   // Per-point normalisation (metric residuals): r_i ← D_i · scale_i, scale_i = 1 / |∇_x D_i|.
-  VectorXd scale = VectorXd::Ones(kept), gradient_norms;
-  auto evaluate = [&]() {
-    m.soft.evaluate(data, x, r, J, p.metric_residuals ? &gradient_norms : nullptr);
+  // A trial is evaluated with its Jacobian at once (the first trial is usually accepted) into
+  // the *_trial buffers, its cost taken with the current scale; an accepted trial's evaluation
+  // then becomes the current one, exactly what evaluating again at the new pose would give.
+  VectorXd scale = VectorXd::Ones(kept), gradient_norms, d_trial(kept), norms_trial;
+  MatrixXd J_trial(kept, n);
+  auto evaluate_raw = [&](VectorXd& d, MatrixXd& jac, VectorXd& norms) {
+    m.soft.evaluate(data, x, d, jac, p.metric_residuals ? &norms : nullptr);
+  };
+  // r, J and w from a raw evaluation (D and ∂D/∂θ), taking its scale.
+  auto adopt = [&](VectorXd& d, MatrixXd& jac, VectorXd& norms) {
+    r.swap(d);
+    J.swap(jac);
     if (p.metric_residuals) {
+      gradient_norms.swap(norms);
       scale = gradient_norms.cwiseMax(p.min_gradient).cwiseInverse();
       r.array() *= scale.array();
       J = scale.asDiagonal() * J;
     }
     robust_weights(r, p.robust, w);
   };
-  auto residuals = [&](VectorXd& out) {
-    m.soft.residuals(data, x, out);
-    out.array() *= scale.array();
+  auto evaluate = [&]() {
+    evaluate_raw(d_trial, J_trial, norms_trial);
+    adopt(d_trial, J_trial, norms_trial);
   };
 
   FrameFit out;
@@ -254,13 +264,14 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
     dataterm.kind = solver::TaskKind::kEquality;
     const VectorXd sw = w.array().sqrt();
     const int prior_rows = p.root_prior > 0.0 && body.joint(0).type == kinematics::JointType::kFree ? 6 : 0;
-    dataterm.jacobian.setZero(kept + prior_rows, n);
-    dataterm.jacobian.topRows(kept) = sw.asDiagonal() * J;
+    dataterm.jacobian.resize(kept + prior_rows, n);
+    dataterm.jacobian.topRows(kept).noalias() = sw.asDiagonal() * J;
     dataterm.error.resize(kept + prior_rows);
     dataterm.error.head(kept) = -(sw.array() * r.array()).matrix();
     if (prior_rows > 0) {
       const double mu = std::sqrt(static_cast<double>(kept)) * p.root_prior;
       const VectorXd away = kinematics::difference(body, start, pose).head<6>();
+      dataterm.jacobian.bottomRows(6).setZero();
       dataterm.jacobian.bottomRows(6).leftCols(6) = mu * MatrixXd::Identity(6, 6);
       dataterm.error.tail(6) = -mu * away;
     }
@@ -277,7 +288,8 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
     for (int h = 0; h <= p.halvings; ++h, delta *= 0.5) {
       trial = kinematics::retract(body, pose, delta);
       place(trial);
-      residuals(r_trial);
+      evaluate_raw(d_trial, J_trial, norms_trial);
+      r_trial = d_trial.cwiseProduct(scale);
       trial_cost = weighted_cost(r_trial);
       if (trial_cost < cost && (!enforce || worst_violation(trial) <= violation + 1e-12)) {
         taken = true;
@@ -290,7 +302,7 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
     }
     pose = std::move(trial);
     ++out.iterations;
-    evaluate();  // `data` is placed at the accepted trial
+    adopt(d_trial, J_trial, norms_trial);  // `data` is placed at the accepted trial
     if (delta.norm() < p.step_tolerance || cost - trial_cost < p.cost_tolerance * cost) break;
   }
   if (enforce && p.project_invalid && worst_violation(pose) > 0.0 && m.project(pose)) {

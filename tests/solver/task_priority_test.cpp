@@ -481,6 +481,43 @@ TEST(TaskPriorityDecomposition, MatchesThePlainSvdFormulaOnEitherSideOfTheSwitch
   EXPECT_EQ(cases, 60);
 }
 
+// Exactly zero rows (a limit outside its field's support) and columns (degrees of freedom no data
+// point explains) are set aside before the decomposition; the unit vectors of untouched
+// coordinates stay in the null-space basis, so a zero column of a lower level stays exactly zero
+// there. The step, projector, ranks and damping must still be those of the plain formula.
+TEST(TaskPriorityDecomposition, ZeroRowsAndColumnsAreSetAsideExactly) {
+  const int n = 8;
+  for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+    std::mt19937_64 rng(seed);
+    MatrixXd limit = random_matrix(rng, 3, n);
+    limit.row(1).setZero();                     // outside the support
+    limit.block(0, 4, 3, 4).setZero();          // touches coordinates 0-3 only
+    MatrixXd data = random_matrix(rng, 12, n);
+    data.col(2).setZero();                      // unobserved, inside the limit's coordinates
+    data.col(6).setZero();                      // unobserved, untouched by the limit
+    if (seed % 2 == 0) data.col(7).setZero();
+    const std::vector<js::Task> levels{equality(limit, random_vector(rng, 3), "limit"),
+                                       equality(data, random_vector(rng, 12), "data")};
+    for (const double floor : {0.0, 0.05}) {
+      js::SolverParams params;
+      params.min_damping = floor;
+      const js::StepResult s = js::priority_step(levels, n, params);
+      const js::StepResult ref = reference_step(levels, n, params);
+      ASSERT_EQ(s.delta.size(), n);
+      EXPECT_LT((s.delta - ref.delta).norm(), 1e-9 * (1.0 + ref.delta.norm())) << "seed " << seed;
+      EXPECT_LT((s.projector - ref.projector).norm(), 1e-9) << "seed " << seed;
+      EXPECT_EQ(s.levels[0].rank, 2) << "seed " << seed;
+      for (std::size_t i = 0; i < levels.size(); ++i) {
+        EXPECT_EQ(s.levels[i].rank, ref.levels[i].rank) << "seed " << seed << " level " << i;
+        EXPECT_NEAR(s.levels[i].sigma_min, ref.levels[i].sigma_min, 1e-9 * (1.0 + ref.levels[i].sigma_min)) << "seed " << seed;
+        EXPECT_NEAR(s.levels[i].damping, ref.levels[i].damping, 1e-9) << "seed " << seed;
+      }
+      // The unobserved coordinate the limit does not touch does not move.
+      EXPECT_EQ(s.delta(6), 0.0) << "seed " << seed;
+    }
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // 7. Malformed input
 
