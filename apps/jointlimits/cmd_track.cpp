@@ -76,6 +76,9 @@ nlohmann::json summary_json(const tracking::TrackSummary& s, bool scored) {
     j["wrist_error_mm"] = s.wrist_error_mm;
     j["floor_mm"] = s.floor_mm;
     j["failures"] = s.failures;
+    j["shoulder_error_deg"] = s.shoulder_error_deg;
+    j["twist_error_deg"] = s.twist_error_deg;
+    j["over_twisted"] = s.over_twisted;
   }
   return j;
 }
@@ -212,7 +215,9 @@ void register_track(CLI::App& app, GlobalOptions& g) {
                 << s.invalid_frames << " invalid under the model";
       if (scored) {
         std::cout << ", elbow " << number(s.elbow_error_mm) << " mm, wrist " << number(s.wrist_error_mm) << " mm (model floor "
-                  << number(s.floor_mm) << " mm), " << s.failures << " failures (> 10 cm)";
+                  << number(s.floor_mm) << " mm), " << s.failures << " failures (> 10 cm), shoulder "
+                  << number(s.shoulder_error_deg) << " deg, forearm twist " << number(s.twist_error_deg) << " deg off ("
+                  << s.over_twisted << " over-twisted)";
       }
       std::cout << ", " << number(s.mean_ms) << " ms per frame (max " << number(s.max_ms) << "), " << number(s.mean_iterations)
                 << " iterations\n";

@@ -100,6 +100,8 @@ ActiveRows select_rows(const Task& t, const SolverParams& p, const std::vector<c
 class Spectral {
  public:
   Spectral(const MatrixXd& b, double tol) : k_(b.cols()) {
+    rows_.reserve(static_cast<std::size_t>(b.rows()));
+    cols_.reserve(static_cast<std::size_t>(b.cols()));
     for (Index i = 0; i < b.rows(); ++i) {
       if (!b.row(i).isZero(0.0)) rows_.push_back(i);
     }
@@ -107,7 +109,11 @@ class Spectral {
       if (!b.col(j).isZero(0.0)) cols_.push_back(j);
     }
     if (rows_.empty() || cols_.empty()) return;
-    c_ = b(rows_, cols_);
+    if (static_cast<Index>(rows_.size()) == b.rows() && static_cast<Index>(cols_.size()) == b.cols()) {
+      c_ = b;
+    } else {
+      c_ = b(rows_, cols_);
+    }
     if (c_.rows() == 1) {
       const double norm = c_.row(0).norm();
       if (norm > 0.0 && norm >= tol) {  // > 0: a row of subnormal entries can have a zero norm
@@ -127,12 +133,11 @@ class Spectral {
   /// Σ w(σ) w_i u_iᵀ r over the kept singular values (a k-vector), w(σ) = σ / (σ² + λ²): the
   /// damped pseudo-inverse (λ² > 0) or the undamped one (λ² = 0, w = 1/σ) applied to r (m).
   [[nodiscard]] VectorXd apply_pinv(const VectorXd& r, double lambda2) const {
-    VectorXd out = VectorXd::Zero(k_);
-    if (rank() == 0) return out;
-    const VectorXd rc = r(rows_);
+    if (rank() == 0) return VectorXd::Zero(k_);
+    const VectorXd rc = static_cast<Index>(rows_.size()) == r.size() ? r : VectorXd(r(rows_));
     VectorXd x;
     switch (way_) {
-      case Way::kNone: return out;
+      case Way::kNone: return VectorXd::Zero(k_);
       case Way::kRow: {
         const double s = sigma_(0);
         x = w_ * (rc(0) * (lambda2 > 0.0 ? s / (s * s + lambda2) : 1.0 / s));
@@ -167,6 +172,8 @@ class Spectral {
         break;
       }
     }
+    if (static_cast<Index>(cols_.size()) == k_) return x;
+    VectorXd out = VectorXd::Zero(k_);
     out(cols_) = x;
     return out;
   }
@@ -179,11 +186,20 @@ class Spectral {
     MatrixXd compact;
     if (w_.cols() == kc) {
       compact = w_.rightCols(kc - rank());  // a full set of right vectors
+    } else if (way_ == Way::kRow) {
+      // One vector w: the reflector H = I − 2 u uᵀ / uᵀu, u = w + sign(w₀) e₀, maps e₀ to
+      // −sign(w₀) w; its other columns are an orthonormal complement of w.
+      VectorXd u = w_.col(0);
+      u(0) += u(0) >= 0.0 ? 1.0 : -1.0;
+      const double f = -2.0 / u.squaredNorm();
+      compact = f * u * u.tail(kc - 1).transpose();
+      compact.bottomRows(kc - 1).diagonal().array() += 1.0;
     } else {
-      // The kept vectors alone (one row, or wide): the last columns of a Householder basis of them.
+      // The kept vectors (wide): the last columns of a Householder basis of them.
       const Eigen::HouseholderQR<MatrixXd> qr(w_);
       compact = (qr.householderQ() * MatrixXd::Identity(kc, kc)).rightCols(kc - rank());
     }
+    if (kc == k_) return compact;
     MatrixXd out = MatrixXd::Zero(k_, k_ - rank());
     Index col = 0;
     std::size_t next = 0;
@@ -307,6 +323,42 @@ struct Compressed {
   std::vector<int> rows;      // per level: the original row count
 };
 
+/// The Gram way of compressing a tall level J (m × n): with G = JᵀJ over J's nonzero columns
+/// = W Λ Wᵀ well conditioned (every eigenvalue ≥ kGramRatio times the largest), R = Λ^½ Wᵀ
+/// (one row per nonzero column; J's zero columns stay zero columns of R) and c = Λ^−½ Wᵀ Jᵀ e
+/// give |J x − e|² = |R x − c|² + |e|² − |c|². One pass over J (a symmetric rank update) instead
+/// of the Householder QR's n reflections of every row: about half the time at 3,000 × 23.
+/// False when G is not well conditioned (then the QR is used: no squared conditioning).
+bool compress_by_gram(const Task& t, Task& c, double& tail2) {
+  constexpr double kGramRatio = 1e-8;
+  const Index n = t.jacobian.cols();
+  std::vector<Index> nz;
+  nz.reserve(static_cast<std::size_t>(n));
+  for (Index j = 0; j < n; ++j) {
+    if (!t.jacobian.col(j).isZero(0.0)) nz.push_back(j);
+  }
+  const auto k = static_cast<Index>(nz.size());
+  c.jacobian.setZero(k, n);
+  c.error.setZero(k);
+  if (k == 0) {
+    tail2 = t.error.squaredNorm();
+    return true;
+  }
+  const MatrixXd jn = k == n ? t.jacobian : MatrixXd(t.jacobian(Eigen::all, nz));
+  MatrixXd g = MatrixXd::Zero(k, k);
+  g.selfadjointView<Eigen::Lower>().rankUpdate(jn.transpose());
+  const Eigen::SelfAdjointEigenSolver<MatrixXd> es(g);  // reads the lower triangle
+  if (es.info() != Eigen::Success) return false;
+  const VectorXd& l = es.eigenvalues();  // increasing
+  if (!(l(k - 1) > 0.0) || !(l(0) >= kGramRatio * l(k - 1))) return false;
+  const VectorXd b = es.eigenvectors().transpose() * (jn.transpose() * t.error);
+  const VectorXd root = l.cwiseSqrt();
+  c.jacobian(Eigen::all, nz) = root.asDiagonal() * es.eigenvectors().transpose();
+  c.error = b.cwiseQuotient(root);
+  tail2 = std::max(0.0, t.error.squaredNorm() - c.error.squaredNorm());
+  return true;
+}
+
 Compressed compress(const std::vector<const Task*>& levels, int n) {
   Compressed out;
   out.storage.reserve(levels.size());
@@ -316,14 +368,16 @@ Compressed compress(const std::vector<const Task*>& levels, int n) {
     const Task& t = *levels[i];
     out.rows.push_back(static_cast<int>(t.jacobian.rows()));
     if (t.kind != TaskKind::kEquality || t.jacobian.rows() <= n || n == 0) continue;
-    const Eigen::HouseholderQR<MatrixXd> qr(t.jacobian);
-    const VectorXd qte = qr.householderQ().adjoint() * t.error;
     Task& c = out.storage.emplace_back();
     c.name = t.name;
     c.kind = TaskKind::kEquality;
-    c.jacobian = qr.matrixQR().topRows(n).triangularView<Eigen::Upper>();
-    c.error = qte.head(n);
-    out.tail2[i] = qte.tail(qte.size() - n).squaredNorm();
+    if (!compress_by_gram(t, c, out.tail2[i])) {
+      const Eigen::HouseholderQR<MatrixXd> qr(t.jacobian);
+      const VectorXd qte = qr.householderQ().adjoint() * t.error;
+      c.jacobian = qr.matrixQR().topRows(n).triangularView<Eigen::Upper>();
+      c.error = qte.head(n);
+      out.tail2[i] = qte.tail(qte.size() - n).squaredNorm();
+    }
     out.levels[i] = &c;
   }
   return out;

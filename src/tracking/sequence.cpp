@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <numbers>
 
 #include <nlohmann/json.hpp>
 
@@ -19,7 +20,7 @@ using nlohmann::json;
 using Eigen::Vector3d;
 
 constexpr std::size_t kMaxFrames = std::size_t{1} << 22;
-constexpr double kDegrees = 180.0 / 3.14159265358979323846;
+constexpr double kDegrees = 180.0 / std::numbers::pi;
 
 // The dimensions as name/value pairs (one list for writing and reading).
 std::vector<std::pair<const char*, double*>> dimension_fields(kinematics::UpperBodyDimensions& d) {
@@ -179,6 +180,8 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
   run.truth = truth;
   kinematics::BodyPose pose = start;
   double error_sum[2] = {0.0, 0.0}, floor_sum = 0.0, ms_sum = 0.0, it_sum = 0.0;
+  double rotation_sum = 0.0, twist_sum = 0.0;
+  int rotation_count = 0, twist_count = 0;
   TrackSummary& s = run.summary;
   for (std::size_t f = 0; f < clouds.size(); ++f) {
     TrackedFrame out;
@@ -206,6 +209,21 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
       error_sum[0] += 0.5 * (e[0] + e[2]);
       error_sum[1] += 0.5 * (e[1] + e[3]);
       floor_sum += truth->floor[f];
+      for (const LimitedJoint& lj : tracker.limited_joints()) {
+        const auto j = static_cast<std::size_t>(lj.body_joint);
+        const kinematics::JointState& got = pose.joints[j];
+        const kinematics::JointState& want = truth->poses[f].joints[j];
+        const int dof = tracker.body().joint_dof(lj.body_joint);
+        if (dof == 3) {
+          rotation_sum += rotation::angular_distance(got.rotation, want.rotation) * kDegrees;
+          ++rotation_count;
+        } else if (dof == 2) {
+          const double d = std::abs(std::remainder(got.angles[1] - want.angles[1], 2.0 * std::numbers::pi)) * kDegrees;
+          twist_sum += d;
+          ++twist_count;
+          s.over_twisted += d > 90.0 ? 1 : 0;
+        }
+      }
     }
     ++s.frames;
     s.invalid_frames += out.fit.valid ? 0 : 1;
@@ -224,6 +242,8 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
       s.elbow_error_mm = 1000.0 * error_sum[0] / n;
       s.wrist_error_mm = 1000.0 * error_sum[1] / n;
       s.floor_mm = 1000.0 * floor_sum / n;
+      if (rotation_count > 0) s.shoulder_error_deg = rotation_sum / rotation_count;
+      if (twist_count > 0) s.twist_error_deg = twist_sum / twist_count;
     }
   }
   return run;

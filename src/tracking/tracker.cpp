@@ -42,7 +42,7 @@ struct Tracker::Impl {
 
   Impl(SoftBody s, std::shared_ptr<const limits::JointLimitModel> m, TrackerParams p)
       : soft(std::move(s)), model(std::move(m)), params(p) {
-    if (params.max_iterations < 0 || params.halvings < 0 || !finite_params(params)) {
+    if (params.max_iterations < 0 || params.refit_iterations < 0 || params.halvings < 0 || !finite_params(params)) {
       throw InvalidInputError("tracker: iterations and halvings must be ≥ 0 and every parameter finite");
     }
     if (!model) return;
@@ -255,7 +255,9 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
   evaluate();
   const bool enforce = p.enforce_limits && !m.chains.empty();
   std::vector<solver::Task> levels;
-  for (int it = 0; it < p.max_iterations; ++it) {
+  // Up to `iterations` steps from `pose` (placed and evaluated).
+  auto iterate = [&](int iterations) {
+  for (int it = 0; it < iterations; ++it) {
     const double cost = weighted_cost(r);
     levels.clear();
     if (enforce) m.limit_levels(pose, levels);
@@ -305,10 +307,15 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
     adopt(d_trial, J_trial, norms_trial);  // `data` is placed at the accepted trial
     if (delta.norm() < p.step_tolerance || cost - trial_cost < p.cost_tolerance * cost) break;
   }
+  };
+  iterate(p.max_iterations);
   if (enforce && p.project_invalid && worst_violation(pose) > 0.0 && m.project(pose)) {
     out.projected = true;
     place(pose);
     evaluate();
+    // From the projected (valid) pose the data pulls again, inside the valid set: the line search
+    // refuses every trial that leaves it.
+    iterate(p.refit_iterations);
   }
   out.cost = weighted_cost(r);
   double sum = 0.0;

@@ -481,6 +481,40 @@ TEST(TaskPriorityDecomposition, MatchesThePlainSvdFormulaOnEitherSideOfTheSwitch
   EXPECT_EQ(cases, 60);
 }
 
+// A level with more rows than unknowns is compressed once per step, through its Gram matrix when
+// that is well conditioned, else by a Householder QR: both must give the plain formula's step,
+// ranks and residual.
+TEST(TaskPriorityDecomposition, TallLevelsCompressEitherWay) {
+  const int n = 7;
+  for (const double weakest : {0.5, 3e-3, 5e-5, 0.0}) {
+    for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+      std::mt19937_64 rng(seed + 50);
+      VectorXd sigma(n);
+      sigma << 3.0, 2.0, 1.5, 1.0, 0.7, 0.4, weakest;
+      const MatrixXd data = with_singular_values(rng, 40, n, weakest > 0.0 ? sigma : VectorXd(sigma.head(n - 1)));
+      const VectorXd e = random_vector(rng, 40);
+      // Alone (its weak direction seen) and below a row taking its weak direction away.
+      const Eigen::JacobiSVD<MatrixXd> svd(data, Eigen::ComputeFullV);
+      const MatrixXd weak_row = svd.matrixV().col(n - 1).transpose() + 0.1 * random_matrix(rng, 1, n);
+      for (const bool below_a_row : {false, true}) {
+        std::vector<js::Task> levels{equality(data, e, "data")};
+        if (below_a_row) levels.insert(levels.begin(), equality(weak_row, random_vector(rng, 1), "row"));
+        js::SolverParams params;
+        params.min_damping = 0.01;
+        const js::StepResult s = js::priority_step(levels, n, params);
+        const js::StepResult ref = reference_step(levels, n, params);
+        ASSERT_EQ(s.delta.size(), n);
+        const std::size_t d = levels.size() - 1;
+        EXPECT_LT((s.delta - ref.delta).norm(), 1e-8 * (1.0 + ref.delta.norm())) << weakest << " seed " << seed;
+        EXPECT_EQ(s.levels[d].rank, ref.levels[d].rank) << weakest << " seed " << seed;
+        EXPECT_NEAR(s.levels[d].sigma_min, ref.levels[d].sigma_min, 1e-8 * (1.0 + ref.levels[d].sigma_min)) << weakest << " seed " << seed;
+        EXPECT_EQ(s.levels[d].active_rows, 40);
+        EXPECT_NEAR(s.levels[d].residual, (e - data * s.delta).norm(), 1e-9 * e.norm()) << weakest << " seed " << seed;
+      }
+    }
+  }
+}
+
 // Exactly zero rows (a limit outside its field's support) and columns (degrees of freedom no data
 // point explains) are set aside before the decomposition; the unit vectors of untouched
 // coordinates stay in the null-space basis, so a zero column of a lower level stays exactly zero

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 #include <random>
 
 #include "jointlimits/capture/skeleton_arm.hpp"
@@ -10,7 +11,9 @@
 #include "jointlimits/core/random.hpp"
 #include "jointlimits/io/bvh.hpp"
 #include "jointlimits/io/bvh_write.hpp"
+#include "jointlimits/rotation/quaternion.hpp"
 #include "jointlimits/testing/data.hpp"
+#include "jointlimits/testing/models.hpp"
 
 namespace jl = jointlimits;
 namespace jk = jointlimits::kinematics;
@@ -130,6 +133,43 @@ TEST(TrackingSubject, BodyFollowsARealSkeleton) {
   double worst = 0.0;
   for (std::size_t k = 0; k < 4; ++k) worst = std::max(worst, (at[k] - s.joints[3][k]).norm());
   EXPECT_DOUBLE_EQ(worst, s.floor[3]);
+}
+
+// The summary's orientation errors see what joint positions cannot: a forearm twisted 100° off
+// the truth (elbow and wrist in place) and a shoulder turned 30° off it.
+TEST(TrackingScore, OrientationErrorsSeeWhatPositionsCannot) {
+  jt::TrackerParams params;
+  params.enforce_limits = false;  // limits reported only
+  const jt::Tracker tracker(jt::upper_body_soft_body(), jl::testing::synthetic_arm_model(), params);
+  const jk::Body& body = tracker.body();
+  jk::BodyPose pose = body.neutral_pose();
+  pose.root_translation = Eigen::Vector3d(0.0, 1.3, 2.0);
+  const auto joint = [&](jk::BodyPose& p, const char* name) -> jk::JointState& {
+    return p.joints[static_cast<std::size_t>(body.index(name))];
+  };
+  for (const char* side : {"right", "left"}) {
+    joint(pose, (std::string(side) + "_elbow").c_str()).angles = Eigen::Vector2d(1.2, 0.2);
+    joint(pose, (std::string(side) + "_shoulder").c_str()).rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.6, Eigen::Vector3d::UnitZ()));
+  }
+  jt::SequenceTruth truth;
+  std::vector<jl::io::CloudFrame> clouds;
+  jk::BodyPose off = pose;
+  joint(off, "right_elbow").angles[1] += 100.0 * std::numbers::pi / 180.0;
+  joint(off, "left_shoulder").rotation = joint(off, "left_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(30.0 * std::numbers::pi / 180.0, Eigen::Vector3d::UnitX()));
+  for (int f = 0; f < 3; ++f) {
+    clouds.push_back({f, f / 14.0, jt::skin_points(tracker.soft_body(), pose, 1500, 20 + static_cast<std::uint64_t>(f))});
+    truth.frames.push_back(f);
+    truth.poses.push_back(off);
+    truth.joints.push_back(jt::scored_joints(body, pose));
+    truth.floor.push_back(0.0);
+  }
+  const jt::TrackRun run = jt::track_sequence(tracker, pose, clouds, &truth);
+  const jt::TrackSummary& s = run.summary;
+  EXPECT_LT(s.elbow_error_mm, 10.0);
+  EXPECT_LT(s.wrist_error_mm, 15.0);
+  EXPECT_NEAR(s.twist_error_deg, 50.0, 5.0);   // 100° on one elbow of two
+  EXPECT_EQ(s.over_twisted, 3);                // that elbow in every frame
+  EXPECT_NEAR(s.shoulder_error_deg, 15.0, 3.0);  // 30° on one shoulder of two
 }
 
 }  // namespace

@@ -64,6 +64,13 @@ struct TrackSummary {
   double elbow_error_mm = 0.0;  ///< mean over frames and both elbows (with truth)
   double wrist_error_mm = 0.0;
   double floor_mm = 0.0;        ///< mean model error at the true poses (with truth)
+  /// What joint positions cannot see (with truth): the mean rotation angle between the tracked
+  /// and the true pose of the 3-DOF limited joints (the shoulders), and the mean |a2 − true a2|
+  /// (wrapped to ±180°) of the 2-DOF ones (the elbows' forearm twist, which moves neither elbow
+  /// nor wrist), degrees; over-twisted: joint-frames of 2-DOF joints with that above 90°.
+  double shoulder_error_deg = 0.0;
+  double twist_error_deg = 0.0;
+  int over_twisted = 0;
   double mean_ms = 0.0;         ///< time per frame
   double max_ms = 0.0;
   double mean_iterations = 0.0;

@@ -68,6 +68,10 @@ struct TrackerParams {
   double root_prior = 0.2;
   bool enforce_limits = true;    ///< false: the unconstrained tracker (limits only reported)
   bool project_invalid = true;   ///< with enforce_limits: project a frame that ends invalid
+  /// After a projection, up to this many further steps from the projected pose, each kept only
+  /// if the pose stays valid (the data pulls again inside the valid set). 0: the projection is
+  /// the result.
+  int refit_iterations = 4;
   solver::StepRule rule = solver::StepRule::kPriority;
 
   [[nodiscard]] static solver::SolverParams default_solver() {
@@ -104,7 +108,7 @@ class Tracker {
  public:
   /// @param model  may be null: no limits at all (every frame valid).
   /// @throws InvalidInputError if a limited joint's DOF differs from its model joint's, or a
-  ///         parameter is out of range (max_iterations < 0, halvings < 0, non-finite values).
+  ///         parameter is out of range (max_iterations, refit_iterations or halvings < 0, non-finite values).
   Tracker(SoftBody body, std::shared_ptr<const limits::JointLimitModel> model, TrackerParams params = {});
   ~Tracker();
   Tracker(Tracker&&) noexcept;
