@@ -149,6 +149,42 @@ TEST(Tracker, LimitsKeepTheFitValidOnImpossibleData) {
   EXPECT_LT((pc[3] - ps[3]).norm(), 0.01);
 }
 
+// A frame that ends invalid is projected; the refit steps after it pull the pose towards the data
+// again without leaving the valid set.
+TEST(Tracker, RefitAfterAProjectionStaysValidAndFitsBetter) {
+  const auto model = arm_model();
+  jt::TrackerParams projected_only = unconstrained();
+  projected_only.enforce_limits = true;
+  projected_only.max_iterations = 1;  // too few to reach the valid set by steps
+  projected_only.refit_iterations = 0;
+  jt::TrackerParams refitted = projected_only;
+  refitted.refit_iterations = 6;
+  const jt::Tracker a(jt::upper_body_soft_body(), model, projected_only);
+  const jt::Tracker b(jt::upper_body_soft_body(), model, refitted);
+  const jk::Body& body = a.body();
+  int compared = 0;
+  for (std::uint64_t seed = 21; seed <= 26; ++seed) {
+    jk::BodyPose impossible = valid_pose(body, seed);
+    state(body, impossible, "right_elbow").angles[0] = -30.0 * kDeg;  // hyper-extended
+    ASSERT_FALSE(a.valid(impossible));
+    const Eigen::Matrix3Xd points = jt::skin_points(a.soft_body(), impossible, 2000, seed);
+    const jt::FrameFit fa = a.fit(impossible, points);
+    const jt::FrameFit fb = b.fit(impossible, points);
+    EXPECT_TRUE(fa.valid) << seed;
+    EXPECT_TRUE(fb.valid) << seed;
+    for (double g : fb.margins) EXPECT_GE(g, 0.0) << seed;
+    if (!fa.projected) continue;
+    ++compared;
+    EXPECT_TRUE(fb.projected) << seed;
+    EXPECT_GT(fb.iterations, fa.iterations) << seed;
+    // Closer to the arm that made the data (the nearest valid one is 30° of elbow away), and
+    // more points explained. (The costs are not comparable: each is weighted at its own pose.)
+    EXPECT_LT(worst_error(body, fb.pose, impossible), worst_error(body, fa.pose, impossible) - 0.003) << seed;
+    EXPECT_GE(fb.inliers, fa.inliers) << seed;
+  }
+  EXPECT_GE(compared, 3);  // the case is exercised
+}
+
 TEST(Tracker, RejectsMismatchedJointsAndParameters) {
   jt::TrackerParams bad;
   bad.max_iterations = -1;
