@@ -230,8 +230,10 @@ struct Projector::Impl {
     // Bisection between the invalid start (t = 0) and each valid candidate (t = 1): a coarse
     // pass for every candidate, the rest of the steps for the nearest crossing only.
     const int coarse = std::min(params.bisection_steps, 8);
-    auto bisect = [&](const JointPose& c, double lo, double hi, int steps) {
-      for (int s = 0; s < steps; ++s) {
+    // A candidate's coarse pass stops early once its crossing cannot be nearer than the best one
+    // (lo · length ≥ best): it could not be chosen.
+    auto bisect = [&](const JointPose& c, double lo, double hi, int steps, double length, double bound) {
+      for (int s = 0; s < steps && lo * length < bound; ++s) {
         const double mid = 0.5 * (lo + hi);
         (valid_at(along(start, c, mid)) ? hi : lo) = mid;
       }
@@ -240,20 +242,24 @@ struct Projector::Impl {
     double best = std::numeric_limits<double>::infinity();
     JointPose chosen = start;
     const JointPose* best_c = nullptr;
+    double best_length = 0.0;
     std::pair<double, double> best_bracket{0.0, 1.0};
     std::size_t tried = 0;
     for (const JointPose& c : candidates) {
       if (++tried > static_cast<std::size_t>(params.seed_candidates)) break;
-      const auto bracket = bisect(c, 0.0, 1.0, coarse);
-      const double d = bracket.second * distance(start, c);
-      if (d < best) {
+      const double length = distance(start, c);
+      const auto bracket = bisect(c, 0.0, 1.0, coarse, length, best);
+      const double d = bracket.second * length;
+      if (d < best && bracket.first * length < best) {
         best = d;
         best_c = &c;
+        best_length = length;
         best_bracket = bracket;
       }
     }
     if (best_c != nullptr) {
-      const auto bracket = bisect(*best_c, best_bracket.first, best_bracket.second, params.bisection_steps - coarse);
+      const auto bracket = bisect(*best_c, best_bracket.first, best_bracket.second, params.bisection_steps - coarse, best_length,
+                                  std::numeric_limits<double>::infinity());
       chosen = along(start, *best_c, bracket.second);
       if (!valid_at(chosen)) {
         chosen = *best_c;  // round-off at the crossing: the candidate itself is valid
@@ -402,10 +408,15 @@ struct Projector::Impl {
     if (!tasks.valid(poses)) {
       // Back to the valid set: the valid point nearest to the last iterate on the geodesic from
       // the best valid one (every joint moving together).
+      // Bisection to 1e-7 rad of the geodesic's length (at most 30 halvings).
       const std::vector<JointPose> last = poses;
+      double length2 = 0.0;
+      for (std::size_t j = 0; j < joints; ++j) length2 += distance(best_valid[j], last[j]) * distance(best_valid[j], last[j]);
+      const double ratio = std::sqrt(length2) / 1e-7;
+      const int halvings = ratio > 2.0 ? static_cast<int>(std::ceil(std::log2(std::min(ratio, 0x1p30)))) : 1;
       double lo = 0.0, hi = 1.0;  // t = 0: best valid, t = 1: last (invalid)
       std::vector<JointPose> at(joints);
-      for (int s = 0; s < 30; ++s) {
+      for (int s = 0; s < halvings; ++s) {
         const double mid = 0.5 * (lo + hi);
         for (std::size_t j = 0; j < joints; ++j) at[j] = along(best_valid[j], last[j], mid);
         (tasks.valid(at) ? lo : hi) = mid;
