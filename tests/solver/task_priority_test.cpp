@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 #include <random>
+#include <string>
 #include <vector>
 
 #include <Eigen/Cholesky>
@@ -444,6 +445,26 @@ js::StepResult reference_step(const std::vector<js::Task>& levels, int n, const 
   return out;
 }
 
+// priority_step against the plain formula at one damping floor: step, projector, and per level
+// rank, σ_min and damping, within `tol` (relative for the step and σ_min). Returns the step.
+js::StepResult expect_matches_reference(const std::vector<js::Task>& levels, int n, double floor, double tol,
+                                        const std::string& label) {
+  js::SolverParams params;
+  params.min_damping = floor;
+  const js::StepResult s = js::priority_step(levels, n, params);
+  const js::StepResult ref = reference_step(levels, n, params);
+  EXPECT_EQ(s.delta.size(), n) << label;
+  if (s.delta.size() != n) return s;
+  EXPECT_LT((s.delta - ref.delta).norm(), tol * (1.0 + ref.delta.norm())) << label;
+  EXPECT_LT((s.projector - ref.projector).norm(), tol) << label;
+  for (std::size_t i = 0; i < levels.size(); ++i) {
+    EXPECT_EQ(s.levels[i].rank, ref.levels[i].rank) << label << " level " << i;
+    EXPECT_NEAR(s.levels[i].sigma_min, ref.levels[i].sigma_min, tol * (1.0 + ref.levels[i].sigma_min)) << label << " level " << i;
+    EXPECT_NEAR(s.levels[i].damping, ref.levels[i].damping, tol) << label << " level " << i;
+  }
+  return s;
+}
+
 // Each level is decomposed one of three ways (one row; an eigensolver on the Gram matrix when it
 // is well conditioned; else the SVD): all must agree with the plain SVD formula, on either side
 // of the switch (σ_min/σ_max = 10⁻⁴), for wide, square and tall levels.
@@ -461,19 +482,7 @@ TEST(TaskPriorityDecomposition, MatchesThePlainSvdFormulaOnEitherSideOfTheSwitch
                                 random_vector(rng, 6), "tall, rank 3 of 6 rows"));
       levels.push_back(equality(random_matrix(rng, 9, n), random_vector(rng, 9), "the rest"));
       for (const double floor : {0.0, 0.05}) {
-        js::SolverParams params;
-        params.min_damping = floor;
-        const js::StepResult s = js::priority_step(levels, n, params);
-        const js::StepResult ref = reference_step(levels, n, params);
-        ASSERT_EQ(s.delta.size(), n);
-        EXPECT_LT((s.delta - ref.delta).norm(), 1e-7 * (1.0 + ref.delta.norm())) << weakest << " seed " << seed;
-        EXPECT_LT((s.projector - ref.projector).norm(), 1e-8) << weakest << " seed " << seed;
-        for (std::size_t i = 0; i < levels.size(); ++i) {
-          EXPECT_EQ(s.levels[i].rank, ref.levels[i].rank) << weakest << " seed " << seed << " level " << i;
-          EXPECT_NEAR(s.levels[i].sigma_min, ref.levels[i].sigma_min, 1e-8 * (1.0 + ref.levels[i].sigma_min))
-              << weakest << " seed " << seed << " level " << i;
-          EXPECT_NEAR(s.levels[i].damping, ref.levels[i].damping, 1e-8) << weakest << " seed " << seed << " level " << i;
-        }
+        (void)expect_matches_reference(levels, n, floor, 1e-7, "weakest " + std::to_string(weakest) + " seed " + std::to_string(seed));
         ++cases;
       }
     }
@@ -499,17 +508,12 @@ TEST(TaskPriorityDecomposition, TallLevelsCompressEitherWay) {
       for (const bool below_a_row : {false, true}) {
         std::vector<js::Task> levels{equality(data, e, "data")};
         if (below_a_row) levels.insert(levels.begin(), equality(weak_row, random_vector(rng, 1), "row"));
-        js::SolverParams params;
-        params.min_damping = 0.01;
-        const js::StepResult s = js::priority_step(levels, n, params);
-        const js::StepResult ref = reference_step(levels, n, params);
+        const std::string label = "weakest " + std::to_string(weakest) + " seed " + std::to_string(seed);
+        const js::StepResult s = expect_matches_reference(levels, n, 0.01, 1e-8, label);
         ASSERT_EQ(s.delta.size(), n);
         const std::size_t d = levels.size() - 1;
-        EXPECT_LT((s.delta - ref.delta).norm(), 1e-8 * (1.0 + ref.delta.norm())) << weakest << " seed " << seed;
-        EXPECT_EQ(s.levels[d].rank, ref.levels[d].rank) << weakest << " seed " << seed;
-        EXPECT_NEAR(s.levels[d].sigma_min, ref.levels[d].sigma_min, 1e-8 * (1.0 + ref.levels[d].sigma_min)) << weakest << " seed " << seed;
         EXPECT_EQ(s.levels[d].active_rows, 40);
-        EXPECT_NEAR(s.levels[d].residual, (e - data * s.delta).norm(), 1e-9 * e.norm()) << weakest << " seed " << seed;
+        EXPECT_NEAR(s.levels[d].residual, (e - data * s.delta).norm(), 1e-9 * e.norm()) << label;
       }
     }
   }
@@ -533,19 +537,9 @@ TEST(TaskPriorityDecomposition, ZeroRowsAndColumnsAreSetAsideExactly) {
     const std::vector<js::Task> levels{equality(limit, random_vector(rng, 3), "limit"),
                                        equality(data, random_vector(rng, 12), "data")};
     for (const double floor : {0.0, 0.05}) {
-      js::SolverParams params;
-      params.min_damping = floor;
-      const js::StepResult s = js::priority_step(levels, n, params);
-      const js::StepResult ref = reference_step(levels, n, params);
+      const js::StepResult s = expect_matches_reference(levels, n, floor, 1e-9, "seed " + std::to_string(seed));
       ASSERT_EQ(s.delta.size(), n);
-      EXPECT_LT((s.delta - ref.delta).norm(), 1e-9 * (1.0 + ref.delta.norm())) << "seed " << seed;
-      EXPECT_LT((s.projector - ref.projector).norm(), 1e-9) << "seed " << seed;
       EXPECT_EQ(s.levels[0].rank, 2) << "seed " << seed;
-      for (std::size_t i = 0; i < levels.size(); ++i) {
-        EXPECT_EQ(s.levels[i].rank, ref.levels[i].rank) << "seed " << seed << " level " << i;
-        EXPECT_NEAR(s.levels[i].sigma_min, ref.levels[i].sigma_min, 1e-9 * (1.0 + ref.levels[i].sigma_min)) << "seed " << seed;
-        EXPECT_NEAR(s.levels[i].damping, ref.levels[i].damping, 1e-9) << "seed " << seed;
-      }
       // The unobserved coordinate the limit does not touch does not move.
       EXPECT_EQ(s.delta(6), 0.0) << "seed " << seed;
     }
