@@ -257,56 +257,56 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
   std::vector<solver::Task> levels;
   // Up to `iterations` steps from `pose` (placed and evaluated).
   auto iterate = [&](int iterations) {
-  for (int it = 0; it < iterations; ++it) {
-    const double cost = weighted_cost(r);
-    levels.clear();
-    if (enforce) m.limit_levels(pose, levels);
-    solver::Task& dataterm = levels.emplace_back();
-    dataterm.name = "data";
-    dataterm.kind = solver::TaskKind::kEquality;
-    const VectorXd sw = w.array().sqrt();
-    const int prior_rows = p.root_prior > 0.0 && body.joint(0).type == kinematics::JointType::kFree ? 6 : 0;
-    dataterm.jacobian.resize(kept + prior_rows, n);
-    dataterm.jacobian.topRows(kept).noalias() = sw.asDiagonal() * J;
-    dataterm.error.resize(kept + prior_rows);
-    dataterm.error.head(kept) = -(sw.array() * r.array()).matrix();
-    if (prior_rows > 0) {
-      const double mu = std::sqrt(static_cast<double>(kept)) * p.root_prior;
-      const VectorXd away = kinematics::difference(body, start, pose).head<6>();
-      dataterm.jacobian.bottomRows(6).setZero();
-      dataterm.jacobian.bottomRows(6).leftCols(6) = mu * MatrixXd::Identity(6, 6);
-      dataterm.error.tail(6) = -mu * away;
-    }
-    const solver::StepResult step = solver::step(levels, n, p.solver, p.rule);
-    if (step.delta.size() != n) break;
-    VectorXd delta = step.delta;
-    const double norm = delta.norm();
-    if (norm > p.solver.max_step) delta *= p.solver.max_step / norm;
-    if (delta.norm() < p.step_tolerance) break;
-    const double violation = enforce ? worst_violation(pose) : 0.0;
-    bool taken = false;
-    double trial_cost = cost;
-    BodyPose trial;
-    for (int h = 0; h <= p.halvings; ++h, delta *= 0.5) {
-      trial = kinematics::retract(body, pose, delta);
-      place(trial);
-      evaluate_raw(d_trial, J_trial, norms_trial);
-      r_trial = d_trial.cwiseProduct(scale);
-      trial_cost = weighted_cost(r_trial);
-      if (trial_cost < cost && (!enforce || worst_violation(trial) <= violation + 1e-12)) {
-        taken = true;
+    for (int it = 0; it < iterations; ++it) {
+      const double cost = weighted_cost(r);
+      levels.clear();
+      if (enforce) m.limit_levels(pose, levels);
+      solver::Task& dataterm = levels.emplace_back();
+      dataterm.name = "data";
+      dataterm.kind = solver::TaskKind::kEquality;
+      const VectorXd sw = w.array().sqrt();
+      const int prior_rows = p.root_prior > 0.0 && body.joint(0).type == kinematics::JointType::kFree ? 6 : 0;
+      dataterm.jacobian.resize(kept + prior_rows, n);
+      dataterm.jacobian.topRows(kept).noalias() = sw.asDiagonal() * J;
+      dataterm.error.resize(kept + prior_rows);
+      dataterm.error.head(kept) = -(sw.array() * r.array()).matrix();
+      if (prior_rows > 0) {
+        const double mu = std::sqrt(static_cast<double>(kept)) * p.root_prior;
+        const VectorXd away = kinematics::difference(body, start, pose).head<6>();
+        dataterm.jacobian.bottomRows(6).setZero();
+        dataterm.jacobian.bottomRows(6).leftCols(6) = mu * MatrixXd::Identity(6, 6);
+        dataterm.error.tail(6) = -mu * away;
+      }
+      const solver::StepResult step = solver::step(levels, n, p.solver, p.rule);
+      if (step.delta.size() != n) break;
+      VectorXd delta = step.delta;
+      const double norm = delta.norm();
+      if (norm > p.solver.max_step) delta *= p.solver.max_step / norm;
+      if (delta.norm() < p.step_tolerance) break;
+      const double violation = enforce ? worst_violation(pose) : 0.0;
+      bool taken = false;
+      double trial_cost = cost;
+      BodyPose trial;
+      for (int h = 0; h <= p.halvings; ++h, delta *= 0.5) {
+        trial = kinematics::retract(body, pose, delta);
+        place(trial);
+        evaluate_raw(d_trial, J_trial, norms_trial);
+        r_trial = d_trial.cwiseProduct(scale);
+        trial_cost = weighted_cost(r_trial);
+        if (trial_cost < cost && (!enforce || worst_violation(trial) <= violation + 1e-12)) {
+          taken = true;
+          break;
+        }
+      }
+      if (!taken) {
+        place(pose);  // back to the accepted pose
         break;
       }
+      pose = std::move(trial);
+      ++out.iterations;
+      adopt(d_trial, J_trial, norms_trial);  // `data` is placed at the accepted trial
+      if (delta.norm() < p.step_tolerance || cost - trial_cost < p.cost_tolerance * cost) break;
     }
-    if (!taken) {
-      place(pose);  // back to the accepted pose
-      break;
-    }
-    pose = std::move(trial);
-    ++out.iterations;
-    adopt(d_trial, J_trial, norms_trial);  // `data` is placed at the accepted trial
-    if (delta.norm() < p.step_tolerance || cost - trial_cost < p.cost_tolerance * cost) break;
-  }
   };
   iterate(p.max_iterations);
   if (enforce && p.project_invalid && worst_violation(pose) > 0.0 && m.project(pose)) {

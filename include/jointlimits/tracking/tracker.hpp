@@ -25,7 +25,9 @@
 /// elbow per arm); each chain is one solver::LimitTasks over the model, so a mirrored left arm
 /// uses the right-arm model unchanged (kinematics::JointSpec::mirrored). With enforcement on, a
 /// frame whose fit still ends invalid (the linearised constraints overshot) is projected onto
-/// the valid set (solver::Projector), chain by chain, and `projected` says so.
+/// the valid set (solver::Projector), chain by chain, and `projected` says so; up to
+/// `refit_iterations` further steps then pull it towards the data again, each kept only if the
+/// pose stays valid.
 ///
 /// Thread-safety: a Tracker is immutable; fit() may run concurrently.
 
