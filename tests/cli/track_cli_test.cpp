@@ -218,6 +218,20 @@ TEST_F(TrackCli, TrackWritesCsvBvhAndJsonThatAgree) {
   }
   EXPECT_EQ(invalid_rows, invalid);
   EXPECT_NEAR(j.at("elbow_error_mm").get<double>(), elbow_sum / 5.0, 1e-9 * (1.0 + elbow_sum));
+  // The forearm-twist error of the summary is the CSV's a2 against the true a2, wrapped.
+  double twist_sum = 0.0;
+  int over = 0;
+  for (std::size_t k = 0; k < csv.rows.size(); ++k) {
+    for (const char* elbow : {"right_elbow", "left_elbow"}) {
+      const std::string a2 = std::string(elbow) + ".a2_deg";
+      const double d = std::abs(std::remainder(csv.number(k, a2) - csv.number(k, "true_" + a2), 360.0));
+      twist_sum += d;
+      over += d > 90.0 ? 1 : 0;
+    }
+  }
+  EXPECT_NEAR(j.at("twist_error_deg").get<double>(), twist_sum / 10.0, 1e-6);
+  EXPECT_EQ(j.value("over_twisted", -1), over);
+  EXPECT_GE(j.at("shoulder_error_deg").get<double>(), 0.0);
 
   // The BVH: 5 frames of the tracked body; its elbows and wrists are where the CSV's errors say.
   const jointlimits::io::SkeletonMotion bvh = jointlimits::io::read_bvh(bvh_path);
@@ -255,6 +269,12 @@ TEST_F(TrackCli, NoLimitsTracksAndStillReportsTheLimits) {
   }
   EXPECT_EQ(invalid_rows, j.value("invalid_frames", -1));
   EXPECT_FALSE(fs::exists(path("free.bvh")));
+  // Refit steps after a projection: any count ≥ 0 runs, a negative one is refused.
+  const json none = parse_object(ok({"track", seq, "--model", m, "--refit-iterations", "0", "--json"}));
+  EXPECT_EQ(none.value("frames", -1), 5);
+  const Result bad = run({"track", seq, "--model", m, "--refit-iterations", "-1"});
+  EXPECT_NE(bad.code, 0);
+  EXPECT_TRUE(contains(bad.err, "--refit-iterations")) << describe(bad);
 }
 
 // The tracked BVH plays at the sequence's rate (sequence.json, the clouds' times), not 14 Hz.
