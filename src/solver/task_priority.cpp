@@ -311,11 +311,12 @@ StepResult checked(StepResult step) {
 }
 
 /// Tall equality levels (more rows than unknowns, e.g. a tracker's n data residuals) replaced,
-/// once per step, by their n × n triangular factor: J = Q [R; 0] (Householder, Q never formed)
-/// and c = the first n entries of Qᵀ e, so that |J x − e|² = |R x − c|² + |t|² for every x, t
-/// the rest of Qᵀ e. Every pass of the clamping loop and every level's decomposition then works
-/// on n × n matrices; the reported residuals add |t|² back, so they are those of the original
-/// rows. (Q is orthogonal: J P and R P have the same singular values and right vectors.)
+/// once per step, by at most n rows R and a target c with |J x − e|² = |R x − c|² + |t|² for
+/// every x: through the Gram matrix when it is well conditioned (compress_by_gram), else by the
+/// Householder QR J = Q [R; 0] (Q never formed), c the first n entries of Qᵀ e and t the rest.
+/// Every pass of the clamping loop and every level's decomposition then works on at most n × n
+/// matrices; the reported residuals add |t|² back, so they are those of the original rows.
+/// (RᵀR = JᵀJ: J P and R P have the same singular values and right vectors.)
 struct Compressed {
   std::vector<Task> storage;  // the compressed copies (reserved: pointers into it stay valid)
   std::vector<const Task*> levels;
