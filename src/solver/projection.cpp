@@ -411,7 +411,7 @@ struct Projector::Impl {
       // Bisection to 1e-7 rad of the geodesic's length (at most 30 halvings).
       const std::vector<JointPose> last = poses;
       double length2 = 0.0;
-      for (std::size_t j = 0; j < joints; ++j) length2 += distance(best_valid[j], last[j]) * distance(best_valid[j], last[j]);
+      for (std::size_t j = 0; j < joints; ++j) length2 += std::pow(distance(best_valid[j], last[j]), 2);
       const double ratio = std::sqrt(length2) / 1e-7;
       const int halvings = ratio > 2.0 ? static_cast<int>(std::ceil(std::log2(std::min(ratio, 0x1p30)))) : 1;
       double lo = 0.0, hi = 1.0;  // t = 0: best valid, t = 1: last (invalid)

@@ -78,6 +78,28 @@ ActiveRows select_rows(const Task& t, const SolverParams& p, const std::vector<c
   return out;
 }
 
+/// A Gram matrix is used instead of its factor only when every eigenvalue is at least this times
+/// the largest (σ_min/σ_max ≥ 10⁻⁴): squaring the conditioning then costs at most ε_mach κ² ≤
+/// 10⁻⁸ relative accuracy.
+constexpr double kGramRatio = 1e-8;
+
+/// Whether eigenvalues (increasing, of a Gram matrix) pass kGramRatio.
+bool well_conditioned(const VectorXd& increasing) {
+  const Index p = increasing.size();
+  return p > 0 && increasing(p - 1) > 0.0 && increasing(0) >= kGramRatio * increasing(p - 1);
+}
+
+/// The indices of the columns of m that are not exactly zero (of its rows: pass m.transpose()).
+template <class M>
+std::vector<Index> nonzero_columns(const M& m) {
+  std::vector<Index> out;
+  out.reserve(static_cast<std::size_t>(m.cols()));
+  for (Index j = 0; j < m.cols(); ++j) {
+    if (!m.col(j).isZero(0.0)) out.push_back(j);
+  }
+  return out;
+}
+
 /// The truncated singular value decomposition B = U Σ Wᵀ (m × k) that the rank-revealing
 /// pseudo-inverse keeps: σ > 0, σ ≥ tol · σ_max and σ ≥ tol. B is one level's active rows in the
 /// coordinates of an orthonormal basis N of the higher levels' null space (B = J N), so a
@@ -100,14 +122,8 @@ ActiveRows select_rows(const Task& t, const SolverParams& p, const std::vector<c
 class Spectral {
  public:
   Spectral(const MatrixXd& b, double tol) : k_(b.cols()) {
-    rows_.reserve(static_cast<std::size_t>(b.rows()));
-    cols_.reserve(static_cast<std::size_t>(b.cols()));
-    for (Index i = 0; i < b.rows(); ++i) {
-      if (!b.row(i).isZero(0.0)) rows_.push_back(i);
-    }
-    for (Index j = 0; j < b.cols(); ++j) {
-      if (!b.col(j).isZero(0.0)) cols_.push_back(j);
-    }
+    rows_ = nonzero_columns(b.transpose());
+    cols_ = nonzero_columns(b);
     if (rows_.empty() || cols_.empty()) return;
     if (static_cast<Index>(rows_.size()) == b.rows() && static_cast<Index>(cols_.size()) == b.cols()) {
       c_ = b;
@@ -215,7 +231,6 @@ class Spectral {
   }
 
  private:
-  static constexpr double kGramRatio = 1e-8;
   enum class Way { kNone, kRow, kTall, kWide, kSvd };
 
   // The kept prefix of decreasing singular values.
@@ -234,8 +249,8 @@ class Spectral {
     const Eigen::SelfAdjointEigenSolver<MatrixXd> es(g);
     if (es.info() != Eigen::Success) return false;
     const VectorXd& l = es.eigenvalues();  // increasing
+    if (!well_conditioned(l)) return false;
     const Index p = l.size();
-    if (!(l(p - 1) > 0.0) || !(l(0) >= kGramRatio * l(p - 1))) return false;
     VectorXd s(p);
     MatrixXd vectors(p, p);
     for (Index i = 0; i < p; ++i) {
@@ -331,13 +346,8 @@ struct Compressed {
 /// of the Householder QR's n reflections of every row: about half the time at 3,000 × 23.
 /// False when G is not well conditioned (then the QR is used: no squared conditioning).
 bool compress_by_gram(const Task& t, Task& c, double& tail2) {
-  constexpr double kGramRatio = 1e-8;
   const Index n = t.jacobian.cols();
-  std::vector<Index> nz;
-  nz.reserve(static_cast<std::size_t>(n));
-  for (Index j = 0; j < n; ++j) {
-    if (!t.jacobian.col(j).isZero(0.0)) nz.push_back(j);
-  }
+  const std::vector<Index> nz = nonzero_columns(t.jacobian);
   const auto k = static_cast<Index>(nz.size());
   c.jacobian.setZero(k, n);
   c.error.setZero(k);
@@ -351,7 +361,7 @@ bool compress_by_gram(const Task& t, Task& c, double& tail2) {
   const Eigen::SelfAdjointEigenSolver<MatrixXd> es(g);  // reads the lower triangle
   if (es.info() != Eigen::Success) return false;
   const VectorXd& l = es.eigenvalues();  // increasing
-  if (!(l(k - 1) > 0.0) || !(l(0) >= kGramRatio * l(k - 1))) return false;
+  if (!well_conditioned(l)) return false;
   const VectorXd b = es.eigenvectors().transpose() * (jn.transpose() * t.error);
   const VectorXd root = l.cwiseSqrt();
   c.jacobian(Eigen::all, nz) = root.asDiagonal() * es.eigenvectors().transpose();
