@@ -173,14 +173,14 @@ void annotate_arm(benchmark::State& state, const ArmFixture& f) {
 // gradient; the elbow conditioned on the shoulder, with its gradients in the elbow angles and in
 // the shoulder's tangent space; the elbow's own limit (both must hold, limits/model.hpp).
 void hierarchical_check(benchmark::State& state, const std::vector<jl::limits::JointPose>& shoulders,
-                        const std::vector<jl::limits::JointPose>& elbows) {
+                        const std::vector<jl::limits::JointPose>& elbows, std::size_t mask = 4095) {
   const ArmFixture& f = arm_fixture();
   const jl::limits::JointLimit& shoulder = f.model.at("shoulder");
   const jl::limits::Coupling& elbow = *f.model.coupling_of("elbow");
   const jl::limits::JointLimit& own = f.model.at("elbow");
   std::size_t i = 0;
   for (auto _ : state) {
-    const std::size_t k = i++ & 4095;
+    const std::size_t k = i++ & mask;
     benchmark::DoNotOptimize(elbow.evaluate(shoulders[k], elbows[k], &own, &shoulder));
   }
   annotate_arm(state, f);
@@ -188,6 +188,13 @@ void hierarchical_check(benchmark::State& state, const std::vector<jl::limits::J
 
 void BM_HierarchicalCheck(benchmark::State& state) {
   hierarchical_check(state, arm_fixture().shoulders, arm_fixture().elbows);
+}
+
+// The same on the first 256 of those poses only, cycled: what the check costs when the data it
+// reads stays in the core's own caches (about 1 MB of L2 here). The difference from
+// BM_HierarchicalCheck is the cost of reaching the rest of the memory hierarchy.
+void BM_HierarchicalCheckCacheResident(benchmark::State& state) {
+  hierarchical_check(state, arm_fixture().shoulders, arm_fixture().elbows, 255);
 }
 
 // The same as two calls (the shoulder, then the elbow with its own limit): what the lookups'
@@ -227,6 +234,25 @@ void BM_HierarchicalValue(benchmark::State& state) {
   annotate_arm(state, f);
 }
 
+// The machine's latency for one dependent load from a buffer of the given size (MB), random
+// cache lines in one cycle (a pointer chase): the yardstick for the lookups above, whose cost
+// beyond BM_HierarchicalCheckCacheResident is such loads.
+void BM_DependentLoadLatency(benchmark::State& state) {
+  const std::size_t lines = static_cast<std::size_t>(state.range(0)) * 1024 * 1024 / 64;
+  std::vector<std::size_t> order(lines);
+  for (std::size_t i = 0; i < lines; ++i) order[i] = i;
+  std::mt19937_64 rng(5);
+  std::shuffle(order.begin() + 1, order.end(), rng);
+  std::vector<std::size_t> next(lines * 8);  // one index per 64-byte line
+  for (std::size_t i = 0; i < lines; ++i) next[order[i] * 8] = order[(i + 1) % lines] * 8;
+  std::size_t p = 0;
+  for (auto _ : state) {
+    p = next[p];
+    benchmark::DoNotOptimize(p);
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+
 // A batch check of a 10^6-frame pose table on every hardware thread (wall-clock time).
 void BM_CheckTableBatch(benchmark::State& state) {
   const ArmFixture& f = arm_fixture();
@@ -246,9 +272,11 @@ BENCHMARK(BM_FieldValueGradientIndexed);
 BENCHMARK(BM_FieldValueGradientNaive);
 BENCHMARK(BM_JointEvaluateQuaternion);
 BENCHMARK(BM_HierarchicalCheck);
+BENCHMARK(BM_HierarchicalCheckCacheResident);
 BENCHMARK(BM_HierarchicalCheckTwoCalls);
 BENCHMARK(BM_HierarchicalCheckPath);
 BENCHMARK(BM_HierarchicalValue);
+BENCHMARK(BM_DependentLoadLatency)->ArgName("MB")->Arg(1)->Arg(4)->Arg(32);
 BENCHMARK(BM_CheckTableBatch)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 BENCHMARK(BM_FieldLearn)->Arg(100000)->Arg(1000000)->Unit(benchmark::kMillisecond)->Iterations(3);
 

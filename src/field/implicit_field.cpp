@@ -223,18 +223,25 @@ FieldSample<D> ImplicitField<D>::evaluate(const Point& p) const {
 }
 
 template <int D>
-double ImplicitField<D>::value_naive(const Point& p) const {
-  double v = 0.0;
-  Point g = Point::Zero();
-  accumulate<false>(primitives_.size(), [&](std::size_t i) -> const Primitive& { return primitives_[i]; }, p, v, g);
-  return v;
+FieldSample<D> ImplicitField<D>::evaluate_naive(const Point& p) const {
+  // Eq. 2 term by term, from the voxels and the parameters alone (field/kernel.hpp), sharing no
+  // code with the index: the reference the indexed sums are tested against.
+  FieldSample<D> s;
+  for (const Voxel<D>& v : voxels_) {
+    const double R = params_.support * v.width;
+    const double k = params_.stiffness / v.width;
+    const double e = R - 2.0 / k;
+    const Point diff = p - v.center;
+    const double d = diff.norm();
+    s.value += kernel_value(d, e, k);
+    if (d > 0.0) s.gradient += (kernel_derivative(d, e, k) / d) * diff;
+  }
+  return s;
 }
 
 template <int D>
-FieldSample<D> ImplicitField<D>::evaluate_naive(const Point& p) const {
-  FieldSample<D> s;
-  accumulate<true>(primitives_.size(), [&](std::size_t i) -> const Primitive& { return primitives_[i]; }, p, s.value, s.gradient);
-  return s;
+double ImplicitField<D>::value_naive(const Point& p) const {
+  return evaluate_naive(p).value;
 }
 
 template <int D>

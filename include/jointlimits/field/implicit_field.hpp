@@ -6,7 +6,8 @@
 ///
 /// Evaluation goes through a uniform grid: each cell lists the primitives whose support ball
 /// meets it, so a query touches only the primitives that can contribute. The naive sum over all
-/// primitives is kept as a reference (tests, benchmark baseline).
+/// voxels, Eq. 2 term by term through field/kernel.hpp, is kept as an independent reference
+/// (tests, benchmark baseline).
 ///
 /// Thread-safety: an ImplicitField is immutable after construction; const methods may run
 /// concurrently.
@@ -77,7 +78,8 @@ class ImplicitField {
     bool ranged_ = false;
   };
 
-  /// The same sums over every primitive (reference implementation).
+  /// The same sums over every voxel, computed with kernel_value / kernel_derivative from the
+  /// voxels and parameters alone (reference implementation).
   [[nodiscard]] double value_naive(const Point& p) const;
   [[nodiscard]] FieldSample<D> evaluate_naive(const Point& p) const;
 
