@@ -27,6 +27,18 @@ using Eigen::Index;
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
+/// The matrices of one step. With Max = Eigen::Dynamic they live on the heap; with a fixed Max
+/// (kSmall) they are Eigen's fixed-capacity matrices, on the stack, for problems whose every
+/// dimension fits (fits_small): a projection's 5 × 5 step otherwise spends much of its time in
+/// the allocator (about 100 allocations per step).
+template <int Max>
+struct Dense {
+  using Mat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, Max, Max>;
+  using Vec = Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, Max, 1>;
+  using Indices = Eigen::Matrix<Index, Eigen::Dynamic, 1, Eigen::ColMajor, Max, 1>;
+};
+constexpr int kSmall = 8;
+
 /// Per level, per row of an inequality level: 1 when the row is active (empty for equality levels).
 using Clamped = std::vector<std::vector<char>>;
 
@@ -54,20 +66,22 @@ std::vector<const Task*> pointers(std::span<const Task> levels) {
 }
 
 /// The rows one level takes in this step and what it asks of them: J_a Δθ = target.
+template <int Max>
 struct ActiveRows {
-  MatrixXd jacobian;  // m_a × n
-  VectorXd target;    // m_a
+  typename Dense<Max>::Mat jacobian;  // m_a × n
+  typename Dense<Max>::Vec target;    // m_a
 };
 
 /// Equality: every row, target e. Inequality: the rows the clamping loop activated, target
 /// inequality_target − g.
-ActiveRows select_rows(const Task& t, const SolverParams& p, const std::vector<char>& clamped) {
+template <int Max>
+ActiveRows<Max> select_rows(const Task& t, const SolverParams& p, const std::vector<char>& clamped) {
   if (t.kind == TaskKind::kEquality) return {t.jacobian, t.error};
   const Index m = t.error.size();
   auto taken = [&](Index r) { return clamped[static_cast<std::size_t>(r)] != 0; };
   Index count = 0;
   for (Index r = 0; r < m; ++r) count += taken(r) ? 1 : 0;
-  ActiveRows out{MatrixXd(count, t.jacobian.cols()), VectorXd(count)};
+  ActiveRows<Max> out{typename Dense<Max>::Mat(count, t.jacobian.cols()), typename Dense<Max>::Vec(count)};
   Index k = 0;
   for (Index r = 0; r < m; ++r) {
     if (!taken(r)) continue;
@@ -84,19 +98,21 @@ ActiveRows select_rows(const Task& t, const SolverParams& p, const std::vector<c
 constexpr double kGramRatio = 1e-8;
 
 /// Whether eigenvalues (increasing, of a Gram matrix) pass kGramRatio.
-bool well_conditioned(const VectorXd& increasing) {
+template <class V>
+bool well_conditioned(const V& increasing) {
   const Index p = increasing.size();
   return p > 0 && increasing(p - 1) > 0.0 && increasing(0) >= kGramRatio * increasing(p - 1);
 }
 
 /// The indices of the columns of m that are not exactly zero (of its rows: pass m.transpose()).
-template <class M>
-std::vector<Index> nonzero_columns(const M& m) {
-  std::vector<Index> out;
-  out.reserve(static_cast<std::size_t>(m.cols()));
+template <int Max, class M>
+typename Dense<Max>::Indices nonzero_columns(const M& m) {
+  typename Dense<Max>::Indices out(m.cols());
+  Index k = 0;
   for (Index j = 0; j < m.cols(); ++j) {
-    if (!m.col(j).isZero(0.0)) out.push_back(j);
+    if (!m.col(j).isZero(0.0)) out(k++) = j;
   }
+  out.conservativeResize(k);
   return out;
 }
 
@@ -119,12 +135,16 @@ std::vector<Index> nonzero_columns(const M& m) {
 ///   ε_mach κ² ≤ 10⁻⁸ relative accuracy there;
 /// - otherwise (rank-deficient or ill-conditioned) the Jacobi SVD, after a Householder QR when C
 ///   is tall (the SVD of its square factor R; Qᵀ applied reflector by reflector, never formed).
+template <int Max>
 class Spectral {
+  using Mat = typename Dense<Max>::Mat;
+  using Vec = typename Dense<Max>::Vec;
+
  public:
-  Spectral(const MatrixXd& b, double tol) : k_(b.cols()) {
-    rows_ = nonzero_columns(b.transpose());
-    cols_ = nonzero_columns(b);
-    if (rows_.empty() || cols_.empty()) return;
+  Spectral(const Mat& b, double tol) : k_(b.cols()) {
+    rows_ = nonzero_columns<Max>(b.transpose());
+    cols_ = nonzero_columns<Max>(b);
+    if (rows_.size() == 0 || cols_.size() == 0) return;
     if (static_cast<Index>(rows_.size()) == b.rows() && static_cast<Index>(cols_.size()) == b.cols()) {
       c_ = b;
     } else {
@@ -134,7 +154,7 @@ class Spectral {
       const double norm = c_.row(0).norm();
       if (norm > 0.0 && norm >= tol) {  // > 0: a row of subnormal entries can have a zero norm
         way_ = Way::kRow;
-        sigma_ = VectorXd::Constant(1, norm);
+        sigma_ = Vec::Constant(1, norm);
         w_ = c_.row(0).transpose() / norm;
       }
       return;
@@ -144,16 +164,16 @@ class Spectral {
   }
 
   [[nodiscard]] Index rank() const { return sigma_.size(); }
-  [[nodiscard]] const VectorXd& sigma() const { return sigma_; }  // kept, decreasing
+  [[nodiscard]] const Vec& sigma() const { return sigma_; }  // kept, decreasing
 
   /// Σ w(σ) w_i u_iᵀ r over the kept singular values (a k-vector), w(σ) = σ / (σ² + λ²): the
   /// damped pseudo-inverse (λ² > 0) or the undamped one (λ² = 0, w = 1/σ) applied to r (m).
-  [[nodiscard]] VectorXd apply_pinv(const VectorXd& r, double lambda2) const {
-    if (rank() == 0) return VectorXd::Zero(k_);
-    const VectorXd rc = static_cast<Index>(rows_.size()) == r.size() ? r : VectorXd(r(rows_));
-    VectorXd x;
+  [[nodiscard]] Vec apply_pinv(const Vec& r, double lambda2) const {
+    if (rank() == 0) return Vec::Zero(k_);
+    const Vec rc = static_cast<Index>(rows_.size()) == r.size() ? r : Vec(r(rows_));
+    Vec x;
     switch (way_) {
-      case Way::kNone: return VectorXd::Zero(k_);
+      case Way::kNone: return Vec::Zero(k_);
       case Way::kRow: {
         const double s = sigma_(0);
         x = w_ * (rc(0) * (lambda2 > 0.0 ? s / (s * s + lambda2) : 1.0 / s));
@@ -161,21 +181,21 @@ class Spectral {
       }
       case Way::kTall: {  // C = U Σ Wᵀ with U = C W Σ⁻¹: Σ w(σ) w uᵀ r = W diag(1/(σ² + λ²)) Wᵀ Cᵀ r
         const auto kept = w_.leftCols(rank());
-        VectorXd c = kept.transpose() * (c_.transpose() * rc);
+        Vec c = kept.transpose() * (c_.transpose() * rc);
         for (Index i = 0; i < c.size(); ++i) c(i) /= sigma_(i) * sigma_(i) + lambda2;
         x = kept * c;
         break;
       }
       case Way::kWide: {  // CCᵀ = U Σ² Uᵀ, W = Cᵀ U Σ⁻¹: Σ w(σ) w uᵀ r = Cᵀ U diag(1/(σ² + λ²)) Uᵀ r
-        VectorXd c = u_.transpose() * rc;
+        Vec c = u_.transpose() * rc;
         for (Index i = 0; i < c.size(); ++i) c(i) /= sigma_(i) * sigma_(i) + lambda2;
         x = c_.transpose() * (u_ * c);
         break;
       }
       case Way::kSvd: {
-        VectorXd c;
+        Vec c;
         if (tall_) {
-          const VectorXd qtr = qr_.householderQ().adjoint() * rc;
+          const Vec qtr = qr_.householderQ().adjoint() * rc;
           c = u_.transpose() * qtr.head(u_.rows());
         } else {
           c = u_.transpose() * rc;
@@ -189,38 +209,38 @@ class Spectral {
       }
     }
     if (static_cast<Index>(cols_.size()) == k_) return x;
-    VectorXd out = VectorXd::Zero(k_);
+    Vec out = Vec::Zero(k_);
     out(cols_) = x;
     return out;
   }
 
   /// An orthonormal basis (k × (k − rank)) of the directions the kept right vectors leave: the
   /// unit vectors of the set-aside zero columns first, then the compact complement.
-  [[nodiscard]] MatrixXd complement() const {
-    if (rank() == 0) return MatrixXd::Identity(k_, k_);
+  [[nodiscard]] Mat complement() const {
+    if (rank() == 0) return Mat::Identity(k_, k_);
     const auto kc = static_cast<Index>(cols_.size());
-    MatrixXd compact;
+    Mat compact;
     if (w_.cols() == kc) {
       compact = w_.rightCols(kc - rank());  // a full set of right vectors
     } else if (way_ == Way::kRow) {
       // One vector w: the reflector H = I − 2 u uᵀ / uᵀu, u = w + sign(w₀) e₀, maps e₀ to
       // −sign(w₀) w; its other columns are an orthonormal complement of w.
-      VectorXd u = w_.col(0);
+      Vec u = w_.col(0);
       u(0) += u(0) >= 0.0 ? 1.0 : -1.0;
       const double f = -2.0 / u.squaredNorm();
       compact = f * u * u.tail(kc - 1).transpose();
       compact.bottomRows(kc - 1).diagonal().array() += 1.0;
     } else {
       // The kept vectors (wide): the last columns of a Householder basis of them.
-      const Eigen::HouseholderQR<MatrixXd> qr(w_);
-      compact = (qr.householderQ() * MatrixXd::Identity(kc, kc)).rightCols(kc - rank());
+      const Eigen::HouseholderQR<Mat> qr(w_);
+      compact = (qr.householderQ() * Mat::Identity(kc, kc)).rightCols(kc - rank());
     }
     if (kc == k_) return compact;
-    MatrixXd out = MatrixXd::Zero(k_, k_ - rank());
+    Mat out = Mat::Zero(k_, k_ - rank());
     Index col = 0;
-    std::size_t next = 0;
+    Index next = 0;
     for (Index j = 0; j < k_; ++j) {
-      if (next < cols_.size() && cols_[next] == j) {
+      if (next < cols_.size() && cols_(next) == j) {
         ++next;
       } else {
         out(j, col++) = 1.0;
@@ -234,7 +254,7 @@ class Spectral {
   enum class Way { kNone, kRow, kTall, kWide, kSvd };
 
   // The kept prefix of decreasing singular values.
-  static Index kept_count(const VectorXd& s, double tol) {
+  static Index kept_count(const Vec& s, double tol) {
     if (s.size() == 0) return 0;
     const double largest = s(0);
     Index kept = 0;
@@ -245,14 +265,14 @@ class Spectral {
   // The eigensolver way; false (nothing set) when the Gram matrix is not well conditioned.
   bool gram(double tol) {
     const bool tall = c_.rows() >= c_.cols();
-    const MatrixXd g = tall ? MatrixXd(c_.transpose() * c_) : MatrixXd(c_ * c_.transpose());
-    const Eigen::SelfAdjointEigenSolver<MatrixXd> es(g);
+    const Mat g = tall ? Mat(c_.transpose() * c_) : Mat(c_ * c_.transpose());
+    const Eigen::SelfAdjointEigenSolver<Mat> es(g);
     if (es.info() != Eigen::Success) return false;
-    const VectorXd& l = es.eigenvalues();  // increasing
+    const Vec& l = es.eigenvalues();  // increasing
     if (!well_conditioned(l)) return false;
     const Index p = l.size();
-    VectorXd s(p);
-    MatrixXd vectors(p, p);
+    Vec s(p);
+    Mat vectors(p, p);
     for (Index i = 0; i < p; ++i) {
       s(i) = std::sqrt(l(p - 1 - i));
       vectors.col(i) = es.eigenvectors().col(p - 1 - i);
@@ -273,11 +293,11 @@ class Spectral {
   }
 
   void svd(double tol) {
-    Eigen::JacobiSVD<MatrixXd> svd;
+    Eigen::JacobiSVD<Mat> svd;
     if (c_.rows() > c_.cols()) {
       tall_ = true;
       qr_.compute(c_);
-      const MatrixXd r = qr_.matrixQR().topRows(c_.cols()).triangularView<Eigen::Upper>();
+      const Mat r = qr_.matrixQR().topRows(c_.cols()).template triangularView<Eigen::Upper>();
       svd.compute(r, Eigen::ComputeThinU | Eigen::ComputeFullV);
     } else {
       svd.compute(c_, Eigen::ComputeThinU | Eigen::ComputeFullV);
@@ -291,14 +311,14 @@ class Spectral {
   }
 
   Index k_ = 0;
-  std::vector<Index> rows_, cols_;  // B's nonzero rows and columns
-  MatrixXd c_;                      // B(rows_, cols_)
+  typename Dense<Max>::Indices rows_, cols_;  // B's nonzero rows and columns
+  Mat c_;                      // B(rows_, cols_)
   Way way_ = Way::kNone;
   bool tall_ = false;
-  Eigen::HouseholderQR<MatrixXd> qr_;
-  VectorXd sigma_;
-  MatrixXd w_;  // right vectors (compact): all of them (kTall, kSvd) or the kept ones (kRow, kWide)
-  MatrixXd u_;  // left vectors (compact) of the kept values (kWide, kSvd)
+  Eigen::HouseholderQR<Mat> qr_;
+  Vec sigma_;
+  Mat w_;  // right vectors (compact): all of them (kTall, kSvd) or the kept ones (kRow, kWide)
+  Mat u_;  // left vectors (compact) of the kept values (kWide, kSvd)
 };
 
 /// λ² of the damping rule for a level whose smallest kept singular value is sigma_min.
@@ -314,7 +334,8 @@ double damping_squared(double sigma_min, const SolverParams& p) {
 }
 
 /// P = N Nᵀ of an orthonormal basis N of the remaining null space, symmetrised.
-MatrixXd projector_of(const MatrixXd& basis) {
+template <class M>
+MatrixXd projector_of(const M& basis) {
   const MatrixXd p = basis * basis.transpose();
   return 0.5 * (p + p.transpose());
 }
@@ -347,7 +368,7 @@ struct Compressed {
 /// False when G is not well conditioned (then the QR is used: no squared conditioning).
 bool compress_by_gram(const Task& t, Task& c, double& tail2) {
   const Index n = t.jacobian.cols();
-  const std::vector<Index> nz = nonzero_columns(t.jacobian);
+  const Dense<Eigen::Dynamic>::Indices nz = nonzero_columns<Eigen::Dynamic>(t.jacobian);
   const auto k = static_cast<Index>(nz.size());
   c.jacobian.setZero(k, n);
   c.error.setZero(k);
@@ -398,33 +419,37 @@ Compressed compress(const std::vector<const Task*>& levels, int n) {
 /// basis N of its range (P = N Nᵀ, N = I at the top): J_i P_{i−1} and J_i N have the same
 /// singular values, and right vectors V = N W, so each level decomposes the m_i × k matrix J_i N
 /// (Spectral) and the basis shrinks to N times the complement of its kept W.
+template <int Max>
 StepResult priority_pass(const Compressed& c, int n, const SolverParams& p, const Clamped& clamped) {
+  using Mat = typename Dense<Max>::Mat;
+  using Vec = typename Dense<Max>::Vec;
   const std::vector<const Task*>& levels = c.levels;
   StepResult out;
-  out.delta = VectorXd::Zero(n);
-  MatrixXd basis = MatrixXd::Identity(n, n);
+  Vec delta = Vec::Zero(n);
+  Mat basis = Mat::Identity(n, n);
   out.levels.reserve(levels.size());
   for (std::size_t i = 0; i < levels.size(); ++i) {
-    const ActiveRows rows = select_rows(*levels[i], p, clamped[i]);
+    const ActiveRows<Max> rows = select_rows<Max>(*levels[i], p, clamped[i]);
     LevelReport rep;
     rep.active_rows = levels[i]->kind == TaskKind::kEquality ? c.rows[i] : static_cast<int>(rows.jacobian.rows());
     if (rows.jacobian.rows() > 0) {
       if (basis.cols() > 0) {
-        const MatrixXd b = rows.jacobian * basis;
-        const Spectral a(b, p.rank_tolerance);
+        const Mat b = rows.jacobian * basis;
+        const Spectral<Max> a(b, p.rank_tolerance);
         rep.rank = static_cast<int>(a.rank());
         if (a.rank() > 0) {
           rep.sigma_min = a.sigma()(a.rank() - 1);
           const double l2 = damping_squared(rep.sigma_min, p);
           rep.damping = std::sqrt(l2);
-          out.delta += basis * a.apply_pinv(rows.target - rows.jacobian * out.delta, l2);
+          delta += basis * a.apply_pinv(rows.target - rows.jacobian * delta, l2);
           basis = basis * a.complement();
         }
       }
-      rep.residual = std::sqrt((rows.target - rows.jacobian * out.delta).squaredNorm() + c.tail2[i]);
+      rep.residual = std::sqrt((rows.target - rows.jacobian * delta).squaredNorm() + c.tail2[i]);
     }
     out.levels.push_back(rep);
   }
+  out.delta = delta;
   out.projector = projector_of(basis);
   return checked(std::move(out));
 }
@@ -432,14 +457,16 @@ StepResult priority_pass(const Compressed& c, int n, const SolverParams& p, cons
 /// The paper's step with fixed active rows: Δθ = J_C^+ C + (I − J_C^+ J_C) J_d^{+λ} e_d.
 /// `d_rows` and `d_tail2`: the data level's original row count and compressed-away residual
 /// (Compressed).
-StepResult simple_pass(const ActiveRows& c, const ActiveRows& d, int d_rows, double d_tail2, int n, const SolverParams& p) {
+template <int Max>
+StepResult simple_pass(const ActiveRows<Max>& c, const ActiveRows<Max>& d, int d_rows, double d_tail2, int n, const SolverParams& p) {
+  using Vec = typename Dense<Max>::Vec;
   StepResult out;
   out.projector = MatrixXd::Identity(n, n);
-  VectorXd dc = VectorXd::Zero(n), d0 = VectorXd::Zero(n);
+  Vec dc = Vec::Zero(n), d0 = Vec::Zero(n);
   LevelReport rc, rd;
   rc.active_rows = static_cast<int>(c.jacobian.rows());
   if (rc.active_rows > 0) {
-    const Spectral a(c.jacobian, p.rank_tolerance);
+    const Spectral<Max> a(c.jacobian, p.rank_tolerance);
     rc.rank = static_cast<int>(a.rank());
     if (a.rank() > 0) {
       rc.sigma_min = a.sigma()(a.rank() - 1);
@@ -451,7 +478,7 @@ StepResult simple_pass(const ActiveRows& c, const ActiveRows& d, int d_rows, dou
   // The data level is decomposed alone (not projected): its rank, σ_min and λ are those of J_d.
   rd.active_rows = d_rows;
   if (d.jacobian.rows() > 0) {
-    const Spectral a(d.jacobian, p.rank_tolerance);
+    const Spectral<Max> a(d.jacobian, p.rank_tolerance);
     rd.rank = static_cast<int>(a.rank());
     if (a.rank() > 0) {
       rd.sigma_min = a.sigma()(a.rank() - 1);
@@ -460,7 +487,7 @@ StepResult simple_pass(const ActiveRows& c, const ActiveRows& d, int d_rows, dou
       d0 = a.apply_pinv(d.target, l2);
     }
   }
-  out.delta = dc + out.projector * d0;
+  out.delta = dc + out.projector * VectorXd(d0);
   if (d.jacobian.rows() > 0) rd.residual = std::sqrt((d.target - d.jacobian * out.delta).squaredNorm() + d_tail2);
   out.levels = {rc, rd};
   return checked(std::move(out));
@@ -501,34 +528,57 @@ StepResult clamped_step(const std::vector<const Task*>& levels, const SolverPara
   }
 }
 
+/// Whether every matrix of a step on these (compressed) levels fits Dense<kSmall>: n, each
+/// level's rows and, for the simple rule, the rows of every level but the last stacked together.
+bool fits_small(const std::vector<const Task*>& levels, int n, bool stacked) {
+  if (n > kSmall) return false;
+  Index constraint_rows = 0;
+  for (std::size_t i = 0; i < levels.size(); ++i) {
+    if (levels[i]->jacobian.rows() > kSmall) return false;
+    if (i + 1 < levels.size()) constraint_rows += levels[i]->jacobian.rows();
+  }
+  return !stacked || constraint_rows <= kSmall;
+}
+
+template <int Max>
+StepResult priority_compressed(const Compressed& c, int n, const SolverParams& p) {
+  return clamped_step(c.levels, p, [&](const Clamped& cl) { return priority_pass<Max>(c, n, p, cl); });
+}
+
 StepResult priority_checked(const std::vector<const Task*>& levels, int n, const SolverParams& p) {
   if (levels.empty()) return {VectorXd::Zero(n), {}, MatrixXd::Identity(n, n)};
   const Compressed c = compress(levels, n);
-  return clamped_step(c.levels, p, [&](const Clamped& cl) { return priority_pass(c, n, p, cl); });
+  return fits_small(c.levels, n, false) ? priority_compressed<kSmall>(c, n, p) : priority_compressed<Eigen::Dynamic>(c, n, p);
 }
 
 /// solve()'s kSimple rule: every level but the last stacked as one constraint (its active rows,
 /// inequality rows with target inequality_target − g), the last level as data.
-StepResult stacked_simple_checked(const std::vector<const Task*>& levels, int n, const SolverParams& p) {
-  if (levels.empty()) return priority_checked(levels, n, p);
-  const Compressed cd = compress(levels, n);
+template <int Max>
+StepResult stacked_simple_compressed(const Compressed& cd, int n, const SolverParams& p) {
   return clamped_step(cd.levels, p, [&](const Clamped& clamped) {
     const std::vector<const Task*>& levels = cd.levels;
-    std::vector<ActiveRows> parts;
+    std::vector<ActiveRows<Max>> parts;
     Index m = 0;
     for (std::size_t i = 0; i + 1 < levels.size(); ++i) {
-      parts.push_back(select_rows(*levels[i], p, clamped[i]));
+      parts.push_back(select_rows<Max>(*levels[i], p, clamped[i]));
       m += parts.back().target.size();
     }
-    ActiveRows c{MatrixXd(m, n), VectorXd(m)};
+    ActiveRows<Max> c{typename Dense<Max>::Mat(m, n), typename Dense<Max>::Vec(m)};
     Index k = 0;
-    for (const ActiveRows& part : parts) {
+    for (const ActiveRows<Max>& part : parts) {
       c.jacobian.middleRows(k, part.target.size()) = part.jacobian;
       c.target.segment(k, part.target.size()) = part.target;
       k += part.target.size();
     }
-    return simple_pass(c, select_rows(*levels.back(), p, clamped.back()), cd.rows.back(), cd.tail2.back(), n, p);
+    return simple_pass<Max>(c, select_rows<Max>(*levels.back(), p, clamped.back()), cd.rows.back(), cd.tail2.back(), n, p);
   });
+}
+
+StepResult stacked_simple_checked(const std::vector<const Task*>& levels, int n, const SolverParams& p) {
+  if (levels.empty()) return priority_checked(levels, n, p);
+  const Compressed cd = compress(levels, n);
+  return fits_small(cd.levels, n, true) ? stacked_simple_compressed<kSmall>(cd, n, p)
+                                        : stacked_simple_compressed<Eigen::Dynamic>(cd, n, p);
 }
 
 bool required_met(const std::vector<Task>& levels, const SolverParams& p) {
@@ -568,10 +618,15 @@ StepResult simple_step(const Task& constraint, const Task& data, int n, const So
   const std::vector<const Task*> ptrs{&constraint, &data};
   if (!well_formed(ptrs, n, params)) return {};
   const Compressed cd = compress(ptrs, n);
-  return clamped_step(cd.levels, params, [&](const Clamped& c) {
-    return simple_pass(select_rows(*cd.levels[0], params, c[0]), select_rows(*cd.levels[1], params, c[1]), cd.rows[1],
-                       cd.tail2[1], n, params);
-  });
+  auto run = [&](auto max) {
+    constexpr int Max = decltype(max)::value;
+    return clamped_step(cd.levels, params, [&](const Clamped& c) {
+      return simple_pass<Max>(select_rows<Max>(*cd.levels[0], params, c[0]), select_rows<Max>(*cd.levels[1], params, c[1]),
+                              cd.rows[1], cd.tail2[1], n, params);
+    });
+  };
+  return fits_small(cd.levels, n, false) ? run(std::integral_constant<int, kSmall>{})
+                                         : run(std::integral_constant<int, Eigen::Dynamic>{});
 }
 
 StepResult step(std::span<const Task> levels, int n, const SolverParams& params, StepRule rule) {

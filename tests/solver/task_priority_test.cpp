@@ -467,27 +467,30 @@ js::StepResult expect_matches_reference(const std::vector<js::Task>& levels, int
 
 // Each level is decomposed one of three ways (one row; an eigensolver on the Gram matrix when it
 // is well conditioned; else the SVD): all must agree with the plain SVD formula, on either side
-// of the switch (σ_min/σ_max = 10⁻⁴), for wide, square and tall levels.
+// of the switch (σ_min/σ_max = 10⁻⁴), for wide, square and tall levels; with n = 7 on the
+// solver's fixed-capacity matrices (n ≤ 8), with n = 11 on its heap-allocated ones.
 TEST(TaskPriorityDecomposition, MatchesThePlainSvdFormulaOnEitherSideOfTheSwitch) {
-  const int n = 7;
   int cases = 0;
-  for (const double weakest : {0.5, 3e-3, 2e-4, 5e-5, 1e-6}) {
-    for (std::uint64_t seed = 1; seed <= 6; ++seed) {
-      std::mt19937_64 rng(100 * seed + static_cast<std::uint64_t>(-std::log10(weakest) * 10));
-      std::vector<js::Task> levels;
-      levels.push_back(equality(random_matrix(rng, 1, n), random_vector(rng, 1), "one row"));
-      levels.push_back(equality(with_singular_values(rng, 2, n, (VectorXd(2) << 1.0, weakest).finished()),
-                                random_vector(rng, 2), "wide"));
-      levels.push_back(equality(with_singular_values(rng, 6, n, (VectorXd(3) << 2.0, 1.0, weakest).finished()),
-                                random_vector(rng, 6), "tall, rank 3 of 6 rows"));
-      levels.push_back(equality(random_matrix(rng, 9, n), random_vector(rng, 9), "the rest"));
-      for (const double floor : {0.0, 0.05}) {
-        (void)expect_matches_reference(levels, n, floor, 1e-7, "weakest " + std::to_string(weakest) + " seed " + std::to_string(seed));
-        ++cases;
+  for (const int n : {7, 11}) {
+    for (const double weakest : {0.5, 3e-3, 2e-4, 5e-5, 1e-6}) {
+      for (std::uint64_t seed = 1; seed <= 6; ++seed) {
+        std::mt19937_64 rng(100 * seed + static_cast<std::uint64_t>(-std::log10(weakest) * 10));
+        std::vector<js::Task> levels;
+        levels.push_back(equality(random_matrix(rng, 1, n), random_vector(rng, 1), "one row"));
+        levels.push_back(equality(with_singular_values(rng, 2, n, (VectorXd(2) << 1.0, weakest).finished()),
+                                  random_vector(rng, 2), "wide"));
+        levels.push_back(equality(with_singular_values(rng, n - 1, n, (VectorXd(3) << 2.0, 1.0, weakest).finished()),
+                                  random_vector(rng, n - 1), "rank 3 of n − 1 rows"));
+        levels.push_back(equality(random_matrix(rng, n + 2, n), random_vector(rng, n + 2), "the rest"));
+        for (const double floor : {0.0, 0.05}) {
+          (void)expect_matches_reference(levels, n, floor, 1e-7,
+                                         "n " + std::to_string(n) + " weakest " + std::to_string(weakest) + " seed " + std::to_string(seed));
+          ++cases;
+        }
       }
     }
   }
-  EXPECT_EQ(cases, 60);
+  EXPECT_EQ(cases, 120);
 }
 
 // A level with more rows than unknowns is compressed once per step, through its Gram matrix when
