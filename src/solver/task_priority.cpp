@@ -336,7 +336,7 @@ double damping_squared(double sigma_min, const SolverParams& p) {
 /// P = N Nᵀ of an orthonormal basis N of the remaining null space, symmetrised.
 template <class M>
 MatrixXd projector_of(const M& basis) {
-  const MatrixXd p = basis * basis.transpose();
+  const M p = basis * basis.transpose();
   return 0.5 * (p + p.transpose());
 }
 
@@ -396,6 +396,7 @@ Compressed compress(const std::vector<const Task*>& levels, int n) {
   out.storage.reserve(levels.size());
   out.levels = levels;
   out.tail2.assign(levels.size(), 0.0);
+  out.rows.reserve(levels.size());
   for (std::size_t i = 0; i < levels.size(); ++i) {
     const Task& t = *levels[i];
     out.rows.push_back(static_cast<int>(t.jacobian.rows()));
