@@ -29,8 +29,8 @@ using Eigen::VectorXd;
 
 /// The matrices of one step. With Max = Eigen::Dynamic they live on the heap; with a fixed Max
 /// (kSmall) they are Eigen's fixed-capacity matrices, on the stack, for problems whose every
-/// dimension fits (fits_small): a projection's 5 × 5 step otherwise spends much of its time in
-/// the allocator (about 100 allocations per step).
+/// dimension fits (fits_small): with heap matrices throughout, a projection (5 × 5 steps) made
+/// 527 heap allocations, most of them here; now it makes 88 (docs/solver.md).
 template <int Max>
 struct Dense {
   using Mat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, Max, Max>;
