@@ -312,7 +312,7 @@ class Spectral {
 
   Index k_ = 0;
   typename Dense<Max>::Indices rows_, cols_;  // B's nonzero rows and columns
-  Mat c_;                      // B(rows_, cols_)
+  Mat c_;                                     // B(rows_, cols_)
   Way way_ = Way::kNone;
   bool tall_ = false;
   Eigen::HouseholderQR<Mat> qr_;
