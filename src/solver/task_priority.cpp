@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <type_traits>
 #include <utility>
 
 namespace jointlimits::solver {
@@ -541,15 +542,20 @@ bool fits_small(const std::vector<const Task*>& levels, int n, bool stacked) {
   return !stacked || constraint_rows <= kSmall;
 }
 
-template <int Max>
-StepResult priority_compressed(const Compressed& c, int n, const SolverParams& p) {
-  return clamped_step(c.levels, p, [&](const Clamped& cl) { return priority_pass<Max>(c, n, p, cl); });
+/// step(std::integral_constant<int, Max>{}) with Max = kSmall when the step fits (fits_small),
+/// else Max = Eigen::Dynamic: the one place that picks the matrices' capacity.
+template <class Step>
+StepResult with_capacity(const std::vector<const Task*>& levels, int n, bool stacked, Step&& step) {
+  return fits_small(levels, n, stacked) ? step(std::integral_constant<int, kSmall>{})
+                                        : step(std::integral_constant<int, Eigen::Dynamic>{});
 }
 
 StepResult priority_checked(const std::vector<const Task*>& levels, int n, const SolverParams& p) {
   if (levels.empty()) return {VectorXd::Zero(n), {}, MatrixXd::Identity(n, n)};
   const Compressed c = compress(levels, n);
-  return fits_small(c.levels, n, false) ? priority_compressed<kSmall>(c, n, p) : priority_compressed<Eigen::Dynamic>(c, n, p);
+  return with_capacity(c.levels, n, false, [&](auto max) {
+    return clamped_step(c.levels, p, [&](const Clamped& cl) { return priority_pass<decltype(max)::value>(c, n, p, cl); });
+  });
 }
 
 /// solve()'s kSimple rule: every level but the last stacked as one constraint (its active rows,
@@ -578,8 +584,7 @@ StepResult stacked_simple_compressed(const Compressed& cd, int n, const SolverPa
 StepResult stacked_simple_checked(const std::vector<const Task*>& levels, int n, const SolverParams& p) {
   if (levels.empty()) return priority_checked(levels, n, p);
   const Compressed cd = compress(levels, n);
-  return fits_small(cd.levels, n, true) ? stacked_simple_compressed<kSmall>(cd, n, p)
-                                        : stacked_simple_compressed<Eigen::Dynamic>(cd, n, p);
+  return with_capacity(cd.levels, n, true, [&](auto max) { return stacked_simple_compressed<decltype(max)::value>(cd, n, p); });
 }
 
 bool required_met(const std::vector<Task>& levels, const SolverParams& p) {
@@ -619,15 +624,13 @@ StepResult simple_step(const Task& constraint, const Task& data, int n, const So
   const std::vector<const Task*> ptrs{&constraint, &data};
   if (!well_formed(ptrs, n, params)) return {};
   const Compressed cd = compress(ptrs, n);
-  auto run = [&](auto max) {
+  return with_capacity(cd.levels, n, false, [&](auto max) {
     constexpr int Max = decltype(max)::value;
     return clamped_step(cd.levels, params, [&](const Clamped& c) {
       return simple_pass<Max>(select_rows<Max>(*cd.levels[0], params, c[0]), select_rows<Max>(*cd.levels[1], params, c[1]),
                               cd.rows[1], cd.tail2[1], n, params);
     });
-  };
-  return fits_small(cd.levels, n, false) ? run(std::integral_constant<int, kSmall>{})
-                                         : run(std::integral_constant<int, Eigen::Dynamic>{});
+  });
 }
 
 StepResult step(std::span<const Task> levels, int n, const SolverParams& params, StepRule rule) {
