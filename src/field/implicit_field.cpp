@@ -223,7 +223,8 @@ FieldSample<D> ImplicitField<D>::evaluate(const Point& p) const {
 }
 
 template <int D>
-FieldSample<D> ImplicitField<D>::evaluate_naive(const Point& p) const {
+template <bool kWithGradient>
+FieldSample<D> ImplicitField<D>::sum_naive(const Point& p) const {
   // Eq. 2 term by term, from the voxels and the parameters alone (field/kernel.hpp), sharing no
   // code with the index: the reference the indexed sums are tested against.
   FieldSample<D> s;
@@ -234,14 +235,21 @@ FieldSample<D> ImplicitField<D>::evaluate_naive(const Point& p) const {
     const Point diff = p - v.center;
     const double d = diff.norm();
     s.value += kernel_value(d, e, k);
-    if (d > 0.0) s.gradient += (kernel_derivative(d, e, k) / d) * diff;
+    if constexpr (kWithGradient) {
+      if (d > 0.0) s.gradient += (kernel_derivative(d, e, k) / d) * diff;
+    }
   }
   return s;
 }
 
 template <int D>
+FieldSample<D> ImplicitField<D>::evaluate_naive(const Point& p) const {
+  return sum_naive<true>(p);
+}
+
+template <int D>
 double ImplicitField<D>::value_naive(const Point& p) const {
-  return evaluate_naive(p).value;
+  return sum_naive<false>(p).value;
 }
 
 template <int D>

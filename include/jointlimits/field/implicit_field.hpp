@@ -105,6 +105,9 @@ class ImplicitField {
   template <bool kWithGradient, class Get>
   void accumulate(std::size_t n, Get get, const Point& p, double& value, Point& grad) const;
   void build_index();
+  // value_naive / evaluate_naive.
+  template <bool kWithGradient>
+  FieldSample<D> sum_naive(const Point& p) const;
 
   std::vector<Voxel<D>> voxels_;
   FieldParams params_;
