@@ -40,6 +40,20 @@ struct Dense {
 };
 constexpr int kSmall = 8;
 
+/// a · b: Eigen's coefficient-based (lazy) product for the fixed-capacity matrices, whose sizes
+/// are at most kSmall, and its default product otherwise. (For dynamic sizes, even bounded ones,
+/// the default dispatches at run time to the blocked GEMM and GEMV kernels, whose overhead is
+/// larger than such a small product.) Lazy means no temporary: the destination must not be
+/// an operand.
+template <int Max, class A, class B>
+auto mul(const A& a, const B& b) {
+  if constexpr (Max == Eigen::Dynamic) {
+    return a * b;
+  } else {
+    return a.lazyProduct(b);
+  }
+}
+
 /// Per level, per row of an inequality level: 1 when the row is active (empty for equality levels).
 using Clamped = std::vector<std::vector<char>>;
 
@@ -103,6 +117,44 @@ template <class V>
 bool well_conditioned(const V& increasing) {
   const Index p = increasing.size();
   return p > 0 && increasing(p - 1) > 0.0 && increasing(0) >= kGramRatio * increasing(p - 1);
+}
+
+/// The eigenvalues (increasing) of a symmetric p × p matrix and, when `vectors` is given, its
+/// eigenvectors (columns, same order). At p = 2 in closed form: the one Jacobi rotation that
+/// zeroes the off-diagonal entry (the stable tangent formula) diagonalises it exactly, about a
+/// tenth of the cost of Eigen's iterative SelfAdjointEigenSolver, used for every other p. False
+/// when the solver fails or the result is not finite.
+template <class M, class V>
+bool symmetric_eigen(const M& g, V& values, M* vectors) {
+  if (g.rows() == 2) {
+    const double a = g(0, 0), b = g(1, 0), c = g(1, 1);
+    double t = 0.0;  // tangent of the rotation angle
+    if (b != 0.0) {
+      const double theta = (c - a) / (2.0 * b);
+      t = (theta >= 0.0 ? 1.0 : -1.0) / (std::abs(theta) + std::sqrt(theta * theta + 1.0));
+    }
+    const double cs = 1.0 / std::sqrt(t * t + 1.0);
+    const double sn = t * cs;
+    const double l0 = a - t * b;  // eigenvector (cs, −sn)
+    const double l1 = c + t * b;  // eigenvector (sn, cs)
+    const bool order = l0 <= l1;
+    values.resize(2);
+    values << (order ? l0 : l1), (order ? l1 : l0);
+    if (vectors != nullptr) {
+      vectors->resize(2, 2);
+      if (order) {
+        *vectors << cs, sn, -sn, cs;
+      } else {
+        *vectors << sn, cs, cs, -sn;
+      }
+    }
+    return std::isfinite(l0) && std::isfinite(l1);
+  }
+  const Eigen::SelfAdjointEigenSolver<M> es(g, vectors != nullptr ? Eigen::ComputeEigenvectors : Eigen::EigenvaluesOnly);
+  if (es.info() != Eigen::Success) return false;
+  values = es.eigenvalues();
+  if (vectors != nullptr) *vectors = es.eigenvectors();
+  return true;
 }
 
 /// The indices of the columns of m that are not exactly zero (of its rows: pass m.transpose()).
@@ -182,36 +234,62 @@ class Spectral {
       }
       case Way::kTall: {  // C = U Σ Wᵀ with U = C W Σ⁻¹: Σ w(σ) w uᵀ r = W diag(1/(σ² + λ²)) Wᵀ Cᵀ r
         const auto kept = w_.leftCols(rank());
-        Vec c = kept.transpose() * (c_.transpose() * rc);
+        Vec c = mul<Max>(kept.transpose(), Vec(mul<Max>(c_.transpose(), rc)));
         for (Index i = 0; i < c.size(); ++i) c(i) /= sigma_(i) * sigma_(i) + lambda2;
-        x = kept * c;
+        x = mul<Max>(kept, c);
         break;
       }
       case Way::kWide: {  // CCᵀ = U Σ² Uᵀ, W = Cᵀ U Σ⁻¹: Σ w(σ) w uᵀ r = Cᵀ U diag(1/(σ² + λ²)) Uᵀ r
-        Vec c = u_.transpose() * rc;
+        Vec c = mul<Max>(u_.transpose(), rc);
         for (Index i = 0; i < c.size(); ++i) c(i) /= sigma_(i) * sigma_(i) + lambda2;
-        x = c_.transpose() * (u_ * c);
+        x = mul<Max>(c_.transpose(), Vec(mul<Max>(u_, c)));
         break;
       }
       case Way::kSvd: {
         Vec c;
         if (tall_) {
           const Vec qtr = qr_.householderQ().adjoint() * rc;
-          c = u_.transpose() * qtr.head(u_.rows());
+          c = mul<Max>(u_.transpose(), qtr.head(u_.rows()));
         } else {
-          c = u_.transpose() * rc;
+          c = mul<Max>(u_.transpose(), rc);
         }
         for (Index i = 0; i < c.size(); ++i) {
           const double s = sigma_(i);
           c(i) *= lambda2 > 0.0 ? s / (s * s + lambda2) : 1.0 / s;
         }
-        x = w_.leftCols(rank()) * c;
+        x = mul<Max>(w_.leftCols(rank()), c);
         break;
       }
     }
     if (static_cast<Index>(cols_.size()) == k_) return x;
     Vec out = Vec::Zero(k_);
     out(cols_) = x;
+    return out;
+  }
+
+  /// basis · complement(), for one row without forming the complement: the set-aside columns of
+  /// the basis, then its other columns times the reflector (below), B (I − 2 u uᵀ / uᵀu) without
+  /// its first column: O(n k) instead of the O(n k²) product.
+  template <class M>
+  [[nodiscard]] Mat times_complement(const M& basis) const {
+    if (way_ != Way::kRow) return mul<Max>(basis, complement());
+    const auto kc = static_cast<Index>(cols_.size());
+    Vec u = w_.col(0);
+    u(0) += u(0) >= 0.0 ? 1.0 : -1.0;
+    const double f = -2.0 / u.squaredNorm();
+    const Mat bc = kc == k_ ? Mat(basis) : Mat(basis(Eigen::all, cols_));
+    const Vec bu = mul<Max>(bc, u);
+    Mat out(basis.rows(), k_ - 1);
+    Index col = 0;
+    Index next = 0;
+    for (Index j = 0; j < k_; ++j) {
+      if (next < kc && cols_(next) == j) {
+        ++next;
+      } else {
+        out.col(col++) = basis.col(j);
+      }
+    }
+    out.rightCols(kc - 1) = bc.rightCols(kc - 1) + f * mul<Max>(bu, u.tail(kc - 1).transpose());
     return out;
   }
 
@@ -229,7 +307,7 @@ class Spectral {
       Vec u = w_.col(0);
       u(0) += u(0) >= 0.0 ? 1.0 : -1.0;
       const double f = -2.0 / u.squaredNorm();
-      compact = f * u * u.tail(kc - 1).transpose();
+      compact = f * mul<Max>(u, u.tail(kc - 1).transpose());
       compact.bottomRows(kc - 1).diagonal().array() += 1.0;
     } else {
       // The kept vectors (wide): the last columns of a Householder basis of them.
@@ -266,17 +344,17 @@ class Spectral {
   // The eigensolver way; false (nothing set) when the Gram matrix is not well conditioned.
   bool gram(double tol) {
     const bool tall = c_.rows() >= c_.cols();
-    const Mat g = tall ? Mat(c_.transpose() * c_) : Mat(c_ * c_.transpose());
-    const Eigen::SelfAdjointEigenSolver<Mat> es(g);
-    if (es.info() != Eigen::Success) return false;
-    const Vec& l = es.eigenvalues();  // increasing
+    const Mat g = tall ? Mat(mul<Max>(c_.transpose(), c_)) : Mat(mul<Max>(c_, c_.transpose()));
+    Vec l;  // increasing
+    Mat e;
+    if (!symmetric_eigen(g, l, &e)) return false;
     if (!well_conditioned(l)) return false;
     const Index p = l.size();
     Vec s(p);
     Mat vectors(p, p);
     for (Index i = 0; i < p; ++i) {
       s(i) = std::sqrt(l(p - 1 - i));
-      vectors.col(i) = es.eigenvectors().col(p - 1 - i);
+      vectors.col(i) = e.col(p - 1 - i);
     }
     const Index kept = kept_count(s, tol);
     sigma_ = s.head(kept);
@@ -287,7 +365,7 @@ class Spectral {
     } else {
       way_ = Way::kWide;
       u_ = vectors.leftCols(kept);
-      w_ = c_.transpose() * u_;
+      w_ = mul<Max>(c_.transpose(), u_);
       for (Index i = 0; i < kept; ++i) w_.col(i) /= sigma_(i);
     }
     return true;
@@ -417,18 +495,119 @@ Compressed compress(const std::vector<const Task*>& levels, int n) {
   return out;
 }
 
+/// The lowest level's step by Cholesky, where it provably equals Spectral's. B = J N (m × k,
+/// m ≥ k), G = BᵀB: if G − μI is positive definite for μ = max(ε², tol², tol² tr G,
+/// kGramRatio tr G) (ε: singular_region, left out when ≤ 0; tol: rank_tolerance), then, as
+/// σ_max² ≤ tr G, every singular value has σ² > μ: all are kept, none is in the singular region
+/// (λ is the floor), and G is well conditioned, so Spectral would take its Gram way. Its result
+/// Σ σ/(σ² + λ²) w uᵀ r is then (G + λ²I)⁻¹ Bᵀ r, and the level leaves no null space. Two
+/// Cholesky factorisations instead of an eigensolver: about 0.1 against 1.3 µs at k = 5
+/// (docs/solver.md). Only the lowest level: a higher one needs its right vectors for the
+/// complement. False (nothing set but g) when the test fails; Spectral is used then.
+/// The Cholesky factor L (lower triangle, in place; the strict upper triangle is left alone) of
+/// a symmetric k × k matrix; false when a pivot is not positive (not positive definite). A plain
+/// loop: for the sizes here (k ≤ n, a few to a few tens) Eigen's LLT spends more in its blocking
+/// and dispatch than in the arithmetic.
+template <class M>
+bool cholesky_in_place(M& a) {
+  const Index k = a.rows();
+  for (Index j = 0; j < k; ++j) {
+    double d = a(j, j);
+    for (Index q = 0; q < j; ++q) d -= a(j, q) * a(j, q);
+    if (!(d > 0.0)) return false;
+    d = std::sqrt(d);
+    a(j, j) = d;
+    for (Index i = j + 1; i < k; ++i) {
+      double v = a(i, j);
+      for (Index q = 0; q < j; ++q) v -= a(i, q) * a(j, q);
+      a(i, j) = v / d;
+    }
+  }
+  return true;
+}
+
+/// x = (L Lᵀ)⁻¹ y for a factor from cholesky_in_place, in place on y.
+template <class M, class V>
+void cholesky_solve(const M& l, V& y) {
+  const Index k = l.rows();
+  for (Index i = 0; i < k; ++i) {
+    double v = y(i);
+    for (Index q = 0; q < i; ++q) v -= l(i, q) * y(q);
+    y(i) = v / l(i, i);
+  }
+  for (Index i = k - 1; i >= 0; --i) {
+    double v = y(i);
+    for (Index q = i + 1; q < k; ++q) v -= l(q, i) * y(q);
+    y(i) = v / l(i, i);
+  }
+}
+
+/// The lowest level's step by Cholesky, where it provably equals Spectral's. B = J N (m × k,
+/// m ≥ k), G = BᵀB: if G − μI is positive definite for μ = max(ε², tol², tol² tr G,
+/// kGramRatio tr G) (ε: singular_region, left out when ≤ 0; tol: rank_tolerance), then, as
+/// σ_max² ≤ tr G, every singular value has σ² > μ: all are kept, none is in the singular region
+/// (λ is the floor), and G is well conditioned, so Spectral would take its Gram way. Its result
+/// Σ σ/(σ² + λ²) w uᵀ r is then (G + λ²I)⁻¹ Bᵀ r, and the level leaves no null space. Two
+/// Cholesky factorisations instead of an eigensolver (docs/solver.md). Only the lowest level: a
+/// higher one needs its right vectors for the complement. False (nothing set but g) when the
+/// test fails; Spectral is used then.
+template <int Max>
+bool cholesky_lowest(const typename Dense<Max>::Mat& b, const typename Dense<Max>::Vec& r, const SolverParams& p,
+                     typename Dense<Max>::Vec& x, double& l2, typename Dense<Max>::Mat& g) {
+  using Mat = typename Dense<Max>::Mat;
+  const Index k = b.cols();
+  if (k == 0 || b.rows() < k) return false;
+  if constexpr (Max == Eigen::Dynamic) {
+    g = Mat::Zero(k, k);
+    g.template selfadjointView<Eigen::Lower>().rankUpdate(b.transpose());
+    g.template triangularView<Eigen::StrictlyUpper>() = g.transpose();
+  } else {
+    g = mul<Max>(b.transpose(), b);
+  }
+  const double trace = g.trace();
+  if (!(trace > 0.0) || !std::isfinite(trace)) return false;
+  const double tol2 = p.rank_tolerance * p.rank_tolerance;
+  double mu = std::max({tol2, tol2 * trace, kGramRatio * trace});
+  if (p.singular_region > 0.0) mu = std::max(mu, p.singular_region * p.singular_region);
+  Mat f = g;
+  f.diagonal().array() -= mu;
+  if (!cholesky_in_place(f)) return false;
+  l2 = damping_squared(std::sqrt(mu), p);  // σ_min > √μ ≥ ε: the floor
+  f = g;
+  f.diagonal().array() += l2;
+  if (!cholesky_in_place(f)) return false;
+  x = mul<Max>(b.transpose(), r);
+  cholesky_solve(f, x);
+  return true;
+}
+
+/// One pass's result before clamped_step has picked the last one: the step, the basis of the
+/// null space left and the levels' reports. A level solved by cholesky_lowest leaves its Gram
+/// matrix: its σ_min (an eigenvalue) is computed by finish() for the returned pass only.
+template <int Max>
+struct PriorityPass {
+  typename Dense<Max>::Vec delta;
+  typename Dense<Max>::Mat basis;
+  std::vector<LevelReport> levels;  // empty: a non-finite result
+  typename Dense<Max>::Mat gram;
+  int gram_level = -1;
+};
+
 /// One pass of the recursive scheme with fixed active rows. P_{i−1} is kept as an orthonormal
 /// basis N of its range (P = N Nᵀ, N = I at the top): J_i P_{i−1} and J_i N have the same
 /// singular values, and right vectors V = N W, so each level decomposes the m_i × k matrix J_i N
-/// (Spectral) and the basis shrinks to N times the complement of its kept W.
+/// (Spectral, or cholesky_lowest for the lowest level) and the basis shrinks to N times the
+/// complement of its kept W.
 template <int Max>
-StepResult priority_pass(const Compressed& c, int n, const SolverParams& p, const Clamped& clamped) {
+PriorityPass<Max> priority_pass(const Compressed& c, int n, const SolverParams& p, const Clamped& clamped) {
   using Mat = typename Dense<Max>::Mat;
   using Vec = typename Dense<Max>::Vec;
   const std::vector<const Task*>& levels = c.levels;
-  StepResult out;
-  Vec delta = Vec::Zero(n);
-  Mat basis = Mat::Identity(n, n);
+  PriorityPass<Max> out;
+  out.delta = Vec::Zero(n);
+  out.basis = Mat::Identity(n, n);
+  Vec& delta = out.delta;
+  Mat& basis = out.basis;
   out.levels.reserve(levels.size());
   for (std::size_t i = 0; i < levels.size(); ++i) {
     const ActiveRows<Max> rows = select_rows<Max>(*levels[i], p, clamped[i]);
@@ -436,23 +615,50 @@ StepResult priority_pass(const Compressed& c, int n, const SolverParams& p, cons
     rep.active_rows = levels[i]->kind == TaskKind::kEquality ? c.rows[i] : static_cast<int>(rows.jacobian.rows());
     if (rows.jacobian.rows() > 0) {
       if (basis.cols() > 0) {
-        const Mat b = rows.jacobian * basis;
-        const Spectral<Max> a(b, p.rank_tolerance);
-        rep.rank = static_cast<int>(a.rank());
-        if (a.rank() > 0) {
-          rep.sigma_min = a.sigma()(a.rank() - 1);
-          const double l2 = damping_squared(rep.sigma_min, p);
+        const Mat b = mul<Max>(rows.jacobian, basis);
+        const Vec r = rows.target - mul<Max>(rows.jacobian, delta);
+        Vec x;
+        double l2 = 0.0;
+        if (i + 1 == levels.size() && cholesky_lowest<Max>(b, r, p, x, l2, out.gram)) {
+          rep.rank = static_cast<int>(b.cols());
           rep.damping = std::sqrt(l2);
-          delta += basis * a.apply_pinv(rows.target - rows.jacobian * delta, l2);
-          basis = basis * a.complement();
+          delta += mul<Max>(basis, x);
+          basis.resize(n, 0);
+          out.gram_level = static_cast<int>(i);
+        } else {
+          const Spectral<Max> a(b, p.rank_tolerance);
+          rep.rank = static_cast<int>(a.rank());
+          if (a.rank() > 0) {
+            rep.sigma_min = a.sigma()(a.rank() - 1);
+            l2 = damping_squared(rep.sigma_min, p);
+            rep.damping = std::sqrt(l2);
+            delta += mul<Max>(basis, a.apply_pinv(r, l2));
+            basis = a.times_complement(basis);
+          }
         }
       }
-      rep.residual = std::sqrt((rows.target - rows.jacobian * delta).squaredNorm() + c.tail2[i]);
+      rep.residual = std::sqrt((rows.target - mul<Max>(rows.jacobian, delta)).squaredNorm() + c.tail2[i]);
     }
     out.levels.push_back(rep);
   }
-  out.delta = delta;
-  out.projector = projector_of(basis);
+  if (!delta.allFinite() || !basis.allFinite()) out.levels.clear();
+  return out;
+}
+
+/// The StepResult of the pass clamped_step returned: σ_min of a level solved by
+/// cholesky_lowest (the square root of its Gram matrix's smallest eigenvalue) and the projector.
+template <int Max>
+StepResult finish(PriorityPass<Max>&& pass) {
+  if (pass.levels.empty()) return {};
+  if (pass.gram_level >= 0) {
+    typename Dense<Max>::Vec l;
+    if (!symmetric_eigen<typename Dense<Max>::Mat>(pass.gram, l, nullptr)) return {};
+    pass.levels[static_cast<std::size_t>(pass.gram_level)].sigma_min = std::sqrt(std::max(0.0, l(0)));
+  }
+  StepResult out;
+  out.delta = pass.delta;
+  out.levels = std::move(pass.levels);
+  out.projector = projector_of(pass.basis);
   return checked(std::move(out));
 }
 
@@ -502,13 +708,13 @@ StepResult simple_pass(const ActiveRows<Max>& c, const ActiveRows<Max>& d, int d
 /// not held needlessly. Rows are only ever added: at most (number of inequality rows + 1) passes,
 /// and one pass when no inequality is in the way.
 template <class Pass>
-StepResult clamped_step(const std::vector<const Task*>& levels, const SolverParams& p, Pass&& pass) {
+auto clamped_step(const std::vector<const Task*>& levels, const SolverParams& p, Pass&& pass) {
   Clamped clamped(levels.size());
   for (std::size_t i = 0; i < levels.size(); ++i) {
     if (levels[i]->kind == TaskKind::kInequality) clamped[i].assign(static_cast<std::size_t>(levels[i]->error.size()), 0);
   }
   for (;;) {
-    StepResult step = pass(clamped);
+    auto step = pass(clamped);
     if (step.levels.empty()) return step;  // no levels, or a non-finite result
     // The row the step leaves farthest below the target, on the highest level that has one.
     char* worst = nullptr;
@@ -554,7 +760,7 @@ StepResult priority_checked(const std::vector<const Task*>& levels, int n, const
   if (levels.empty()) return {VectorXd::Zero(n), {}, MatrixXd::Identity(n, n)};
   const Compressed c = compress(levels, n);
   return with_capacity(c.levels, n, false, [&](auto max) {
-    return clamped_step(c.levels, p, [&](const Clamped& cl) { return priority_pass<decltype(max)::value>(c, n, p, cl); });
+    return finish(clamped_step(c.levels, p, [&](const Clamped& cl) { return priority_pass<decltype(max)::value>(c, n, p, cl); }));
   });
 }
 
