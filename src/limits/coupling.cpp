@@ -308,27 +308,7 @@ const Keyframe& Coupling::keyframe_at(const JointPose& parent) const {
 }
 
 template <bool kGradient>
-void Coupling::blend(const JointPose& parent, const JointPose& child, const JointLimit* own, const JointLimit* parent_limit,
-                     CoupledEvaluation& out) const {
-  check_pose(parent, parent_dof_, parent_);
-  check_pose(child, child_dof(), this->child());
-  Eigen::Quaterniond qc = Eigen::Quaterniond::Identity();
-  Eigen::Vector3d x;
-  if (parent_dof_ == 3) {
-    qc = rotation::canonicalize(parent.rotation);
-    x = qc.vec();
-  } else {
-    x = parent.point();
-  }
-  if (!x.allFinite()) throw InvalidInputError("coupling: non-finite pose of joint '" + parent_ + "'");
-  // The parent's own field lookup starts first: its cache misses then overlap the weights'
-  // arithmetic and the keyframes' lookups.
-  const field::Field3* parent_f3 = parent_limit != nullptr ? parent_limit->as_field3() : nullptr;
-  const field::Field2* parent_f2 = parent_limit != nullptr ? parent_limit->as_field2() : nullptr;
-  field::Field3::Lookup parent_q3;
-  field::Field2::Lookup parent_q2;
-  if (parent_f3 != nullptr) parent_q3 = field::Field3::Lookup(*parent_f3, x);
-  if (parent_f2 != nullptr) parent_q2 = field::Field2::Lookup(*parent_f2, x.head<2>());
+Coupling::Corners Coupling::corners(const Eigen::Vector3d& x) const {
   // Per used axis, the one or two lattice offsets with a non-zero plateau-smoothstep weight
   // (constant within kPlateau of a centre, C¹ transition between), their weights and the
   // weights' derivatives.
@@ -364,10 +344,11 @@ void Coupling::blend(const JointPose& parent, const JointPose& child, const Join
     stride *= n;
   }
   // Distinct keyframes among the active corners, with summed weights and weight gradients.
-  std::array<std::int32_t, 8> kf{};
-  std::array<double, 8> w{};
-  std::array<Eigen::Vector3d, 8> dw;
-  int distinct = 0;
+  Corners out;
+  auto& kf = out.keyframe;
+  auto& w = out.weight;
+  auto& dw = out.weight_gradient;
+  int& distinct = out.count;
   const Side &s0 = side[0], &s1 = side[1], &s2 = side[2];
   for (int i0 = 0; i0 < s0.n; ++i0) {
     for (int i1 = 0; i1 < s1.n; ++i1) {
@@ -390,6 +371,36 @@ void Coupling::blend(const JointPose& parent, const JointPose& child, const Join
       }
     }
   }
+  return out;
+}
+
+template <bool kGradient>
+void Coupling::blend(const JointPose& parent, const JointPose& child, const JointLimit* own, const JointLimit* parent_limit,
+                     CoupledEvaluation& out) const {
+  check_pose(parent, parent_dof_, parent_);
+  check_pose(child, child_dof(), this->child());
+  Eigen::Quaterniond qc = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d x;
+  if (parent_dof_ == 3) {
+    qc = rotation::canonicalize(parent.rotation);
+    x = qc.vec();
+  } else {
+    x = parent.point();
+  }
+  if (!x.allFinite()) throw InvalidInputError("coupling: non-finite pose of joint '" + parent_ + "'");
+  // The parent's own field lookup starts first: its cache misses then overlap the weights'
+  // arithmetic and the keyframes' lookups.
+  const field::Field3* parent_f3 = parent_limit != nullptr ? parent_limit->as_field3() : nullptr;
+  const field::Field2* parent_f2 = parent_limit != nullptr ? parent_limit->as_field2() : nullptr;
+  field::Field3::Lookup parent_q3;
+  field::Field2::Lookup parent_q2;
+  if (parent_f3 != nullptr) parent_q3 = field::Field3::Lookup(*parent_f3, x);
+  if (parent_f2 != nullptr) parent_q2 = field::Field2::Lookup(*parent_f2, x.head<2>());
+  const Corners c = corners<kGradient>(x);
+  const auto& kf = c.keyframe;
+  const auto& w = c.weight;
+  const auto& dw = c.weight_gradient;
+  const int distinct = c.count;
   const JointLimit& root = keyframes_.front().limit;
   out.child.iso = root.iso();
   out.child.value = 0.0;
@@ -500,6 +511,57 @@ void Coupling::check_limits(const JointLimit* own, const JointLimit* parent_limi
     throw InvalidInputError("coupling " + parent_ + " -> " + child() + ": the parent limit given is joint '" +
                             parent_limit->name() + "'");
   }
+}
+
+ConditionedLimit Coupling::at(const JointPose& parent) const {
+  check_pose(parent, parent_dof_, parent_);
+  const Eigen::Vector3d x = parent.point();
+  if (!x.allFinite()) throw InvalidInputError("coupling: non-finite pose of joint '" + parent_ + "'");
+  const Corners c = corners<false>(x);
+  ConditionedLimit out;
+  out.coupling_ = this;
+  out.count_ = c.count;
+  for (int slot = 0; slot < c.count; ++slot) {
+    const auto s = static_cast<std::size_t>(slot);
+    out.limits_[s] = &keyframes_[static_cast<std::size_t>(c.keyframe[s])].limit;
+    out.weights_[s] = c.weight[s];
+  }
+  return out;
+}
+
+double ConditionedLimit::value(const JointPose& child) const {
+  if (coupling_ == nullptr) throw InvalidInputError("conditioned limit: not made by Coupling::at");
+  check_pose(child, coupling_->child_dof(), coupling_->child());
+  // The terms in blend's order: the same sum, bit for bit. Fields' lookups are staged together
+  // (field::ImplicitField::Lookup) so that their cache misses overlap.
+  double v = 0.0;
+  auto staged = [&](auto tag, const auto& point) {
+    using Field = typename decltype(tag)::type;
+    std::array<typename Field::Lookup, 8> lookups;
+    for (int slot = 0; slot < count_; ++slot) {
+      const Field* f = nullptr;
+      if constexpr (std::is_same_v<Field, field::Field2>) {
+        f = limits_[static_cast<std::size_t>(slot)]->as_field2();
+      } else {
+        f = limits_[static_cast<std::size_t>(slot)]->as_field3();
+      }
+      lookups[static_cast<std::size_t>(slot)] = typename Field::Lookup(*f, point);
+    }
+    for (int slot = 0; slot < count_; ++slot) lookups[static_cast<std::size_t>(slot)].range();
+    for (int slot = 0; slot < count_; ++slot) lookups[static_cast<std::size_t>(slot)].gather();
+    for (int slot = 0; slot < count_; ++slot) {
+      v += weights_[static_cast<std::size_t>(slot)] * lookups[static_cast<std::size_t>(slot)].template sum<false>().value;
+    }
+  };
+  const JointKind kind = coupling_->keyframes().front().limit.kind();
+  if (kind == JointKind::kEulerField) {
+    staged(std::type_identity<field::Field2>{}, child.angles);
+  } else if (kind == JointKind::kQuaternionField) {
+    staged(std::type_identity<field::Field3>{}, Eigen::Vector3d(rotation::canonicalize(child.rotation).vec()));
+  } else {
+    for (int slot = 0; slot < count_; ++slot) v += weights_[static_cast<std::size_t>(slot)] * limits_[static_cast<std::size_t>(slot)]->value(child);
+  }
+  return v;
 }
 
 double Coupling::value(const JointPose& parent, const JointPose& child, const JointLimit* own, double* own_value) const {

@@ -112,6 +112,11 @@ bool LimitTasks::valid(std::span<const limits::JointPose> poses, std::size_t j) 
   return coupling_[j]->value(poses[static_cast<std::size_t>(parent_[j])], poses[j]) >= iso;
 }
 
+bool LimitTasks::valid(const limits::JointPose& child, std::size_t j, const limits::ConditionedLimit& conditioned) const {
+  const double iso = limit_[j]->iso();
+  return limit_[j]->value(child) >= iso && conditioned.value(child) >= iso;
+}
+
 bool LimitTasks::valid(std::span<const limits::JointPose> poses) const {
   for (std::size_t j = 0; j < joints_.size(); ++j) {
     if (!valid(poses, j)) return false;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <optional>
 
 #include <nanoflann.hpp>
 
@@ -95,60 +96,45 @@ class CentreIndex {
 };
 
 
-// The `count` primitive centres of a (keyframe) limit nearest to `from`, as poses, nearest first.
-void keyframe_centres(const limits::JointLimit& limit, const JointPose& from, std::size_t count, std::vector<JointPose>& out) {
-  out.clear();
-  thread_local std::vector<std::pair<double, std::size_t>> order;
-  order.clear();
-  const field::Field2* f2 = limit.as_field2();
-  const field::Field3* f3 = limit.as_field3();
-  if (f2 != nullptr) {
-    const auto& vs = f2->voxels();
-    for (std::size_t i = 0; i < vs.size(); ++i) order.emplace_back((vs[i].center - from.angles).squaredNorm(), i);
-  } else if (f3 != nullptr) {
-    // Chordal distance of the embeddings, both signs of the (canonical) start.
-    const Eigen::Vector4d q = rotation::to_wxyz(rotation::canonicalize(from.rotation));
-    const auto& vs = f3->voxels();
-    for (std::size_t i = 0; i < vs.size(); ++i) {
-      const Eigen::Vector3d& c = vs[i].center;
-      if (c.squaredNorm() > 1.0) continue;
-      const Eigen::Vector4d w(std::sqrt(1.0 - c.squaredNorm()), c.x(), c.y(), c.z());
-      order.emplace_back(std::min((w - q).squaredNorm(), (w + q).squaredNorm()), i);
-    }
-  } else {
-    return;
-  }
-  count = std::min(count, order.size());
-  std::partial_sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(count), order.end());
-  for (std::size_t r = 0; r < count; ++r) {
-    const std::size_t i = order[r].second;
-    if (f2 != nullptr) {
-      JointPose p = JointPose::of_angles(f2->voxels()[i].center[0], f2->voxels()[i].center[1]);
-      p.dof = from.dof;
-      out.push_back(p);
-    } else {
-      out.push_back(JointPose::of_rotation(rotation::unembed(f3->voxels()[i].center)));
-    }
-  }
-}
-
 double distance(const JointPose& a, const JointPose& b) {
   if (a.dof == 3) return rotation::angular_distance(a.rotation, b.rotation);
   return (a.angles.head(a.dof) - b.angles.head(b.dof)).norm();
 }
 
-// The point at t of the geodesic from a to b.
-JointPose along(const JointPose& a, const JointPose& b, double t) {
-  JointPose p = a;
-  if (a.dof == 3) {
-    Eigen::Quaterniond qb = b.rotation;
-    if (a.rotation.dot(qb) < 0.0) qb.coeffs() = -qb.coeffs();
-    p.rotation = a.rotation.slerp(t, qb).normalized();
-  } else {
-    p.angles = (1.0 - t) * a.angles + t * b.angles;
+// The geodesic from a to b: slerp for 3 DOF (b's sign aligned with a's), a straight segment
+// for angles. What every point needs (the angle, its sine) is computed once, for the
+// bisections that evaluate many points of one geodesic; at(t) is Eigen's slerp at t, the same
+// arithmetic, normalised.
+class Geodesic {
+ public:
+  Geodesic(const JointPose& a, const JointPose& b) : a_(a), b_(b) {
+    if (a.dof != 3) return;
+    if (a.rotation.dot(b_.rotation) < 0.0) b_.rotation.coeffs() = -b_.rotation.coeffs();
+    const double d = std::abs(a.rotation.dot(b_.rotation));
+    linear_ = d >= 1.0 - std::numeric_limits<double>::epsilon();
+    if (!linear_) {
+      theta_ = std::acos(d);
+      sin_theta_ = std::sin(theta_);
+    }
   }
-  return p;
-}
+
+  [[nodiscard]] JointPose at(double t) const {
+    JointPose p = a_;
+    if (a_.dof == 3) {
+      const double s0 = linear_ ? 1.0 - t : std::sin((1.0 - t) * theta_) / sin_theta_;
+      const double s1 = linear_ ? t : std::sin(t * theta_) / sin_theta_;
+      p.rotation.coeffs() = (s0 * a_.rotation.coeffs() + s1 * b_.rotation.coeffs()).normalized();
+    } else {
+      p.angles = (1.0 - t) * a_.angles + t * b_.angles;
+    }
+    return p;
+  }
+
+ private:
+  JointPose a_, b_;
+  bool linear_ = true;
+  double theta_ = 0.0, sin_theta_ = 1.0;
+};
 
 void check_pose(const JointPose& p, int dof, const std::string& joint) {
   if (p.dof != dof) {
@@ -165,12 +151,18 @@ struct Projector::Impl {
   ProjectionParams params;
   LimitTasks tasks;
   std::vector<std::unique_ptr<CentreIndex>> centres;  // heap-held: each tree refers to its own cloud
+  // Per coupled joint, one per keyframe of its coupling (in the coupling's order); else empty.
+  std::vector<std::vector<std::unique_ptr<CentreIndex>>> keyframe_centres;
   std::vector<std::size_t> order;  // joints by level, parents first
 
   Impl(const limits::JointLimitModel& model, std::vector<std::string> joints, ProjectionParams p)
       : params(p), tasks(model, std::move(joints)) {
     for (std::size_t j = 0; j < tasks.joints().size(); ++j) {
       centres.push_back(std::make_unique<CentreIndex>(tasks.limit(j)));
+      keyframe_centres.emplace_back();
+      if (const limits::Coupling* c = tasks.coupling(j)) {
+        for (const limits::Keyframe& k : c->keyframes()) keyframe_centres.back().push_back(std::make_unique<CentreIndex>(k.limit));
+      }
       order.push_back(j);
     }
     std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return tasks.level_of(a) < tasks.level_of(b); });
@@ -180,9 +172,12 @@ struct Projector::Impl {
   // Returns false when no candidate was valid.
   bool seed(std::vector<JointPose>& poses, std::size_t j) const {
     const JointPose start = poses[j];
+    // A coupled joint moves alone here: its conditioned limit is made once, at the parent's pose.
+    std::optional<limits::ConditionedLimit> conditioned;
+    if (tasks.parent_of(j) >= 0) conditioned = tasks.coupling(j)->at(poses[static_cast<std::size_t>(tasks.parent_of(j))]);
     auto valid_at = [&](const JointPose& p) {
       poses[j] = p;
-      return tasks.valid(poses, j);
+      return conditioned ? tasks.valid(p, j, *conditioned) : tasks.valid(poses, j);
     };
     std::vector<JointPose> candidates;
     const limits::JointLimit& lim = tasks.limit(j);
@@ -214,8 +209,9 @@ struct Projector::Impl {
       // A coupled child: first the centres of the keyframe that holds at the parent's pose
       // (inside its conditioned field where that keyframe dominates the blend), nearest first.
       if (tasks.parent_of(j) >= 0) {
-        const limits::Keyframe& k = tasks.coupling(j)->keyframe_at(poses[static_cast<std::size_t>(tasks.parent_of(j))]);
-        keyframe_centres(k.limit, start, 4 * want, candidates);
+        const limits::Coupling& c = *tasks.coupling(j);
+        const limits::Keyframe& k = c.keyframe_at(poses[static_cast<std::size_t>(tasks.parent_of(j))]);
+        keyframe_centres[j][static_cast<std::size_t>(&k - c.keyframes().data())]->nearest(start, 4 * want, candidates);
         keep_valid(candidates);
       }
       // The joint's own centres are inside its own field; a coupled child's must satisfy the
@@ -233,9 +229,10 @@ struct Projector::Impl {
     // A candidate's coarse pass stops early once its crossing cannot be nearer than the best one
     // (lo · length ≥ best): it could not be chosen.
     auto bisect = [&](const JointPose& c, double lo, double hi, int steps, double length, double bound) {
+      const Geodesic g(start, c);
       for (int s = 0; s < steps && lo * length < bound; ++s) {
         const double mid = 0.5 * (lo + hi);
-        (valid_at(along(start, c, mid)) ? hi : lo) = mid;
+        (valid_at(g.at(mid)) ? hi : lo) = mid;
       }
       return std::pair<double, double>(lo, hi);
     };
@@ -260,7 +257,7 @@ struct Projector::Impl {
     if (best_c != nullptr) {
       const auto bracket = bisect(*best_c, best_bracket.first, best_bracket.second, params.bisection_steps - coarse, best_length,
                                   std::numeric_limits<double>::infinity());
-      chosen = along(start, *best_c, bracket.second);
+      chosen = Geodesic(start, *best_c).at(bracket.second);
       if (!valid_at(chosen)) {
         chosen = *best_c;  // round-off at the crossing: the candidate itself is valid
         if (!valid_at(chosen)) best = std::numeric_limits<double>::infinity();
@@ -320,7 +317,10 @@ struct Projector::Impl {
     const std::size_t joints = poses.size();
     auto distance_to_input = [&](const std::vector<JointPose>& p) {
       double s = 0.0;
-      for (std::size_t j = 0; j < joints; ++j) s += distance(input[j], p[j]) * distance(input[j], p[j]);
+      for (std::size_t j = 0; j < joints; ++j) {
+        const double d = distance(input[j], p[j]);
+        s += d * d;
+      }
       return std::sqrt(s);
     };
     std::vector<double> slope(joints, 1.0);  // |∇g| per joint (its steepest row), field units per radian
@@ -412,16 +412,19 @@ struct Projector::Impl {
       const std::vector<JointPose> last = poses;
       double length2 = 0.0;
       for (std::size_t j = 0; j < joints; ++j) length2 += std::pow(distance(best_valid[j], last[j]), 2);
-      const double ratio = std::sqrt(length2) / 1e-7;
+      const double ratio = std::sqrt(length2) / 1e-6;
       const int halvings = ratio > 2.0 ? static_cast<int>(std::ceil(std::log2(std::min(ratio, 0x1p30)))) : 1;
       double lo = 0.0, hi = 1.0;  // t = 0: best valid, t = 1: last (invalid)
+      std::vector<Geodesic> path;
+      path.reserve(joints);
+      for (std::size_t j = 0; j < joints; ++j) path.emplace_back(best_valid[j], last[j]);
       std::vector<JointPose> at(joints);
       for (int s = 0; s < halvings; ++s) {
         const double mid = 0.5 * (lo + hi);
-        for (std::size_t j = 0; j < joints; ++j) at[j] = along(best_valid[j], last[j], mid);
+        for (std::size_t j = 0; j < joints; ++j) at[j] = path[j].at(mid);
         (tasks.valid(at) ? lo : hi) = mid;
       }
-      for (std::size_t j = 0; j < joints; ++j) poses[j] = along(best_valid[j], last[j], lo);
+      for (std::size_t j = 0; j < joints; ++j) poses[j] = path[j].at(lo);
       if (!tasks.valid(poses)) poses = best_valid;
     }
     return out;

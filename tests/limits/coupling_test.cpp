@@ -355,3 +355,29 @@ TEST(Coupling, OwnAndParentLimitsEvaluatedInTheSameBatchMatchTheirOwnEvaluations
   EXPECT_THROW((void)c.evaluate(JointPose::of_rotation(Eigen::Quaterniond::Identity()), JointPose::of_angles(0, 0), &own, &own),
                jl::InvalidInputError);
 }
+
+TEST(Coupling, ConditionedLimitAtAParentPoseEqualsTheCoupledValueBitForBit) {
+  const auto& model = coupled_model();
+  const auto& c = *model.coupling_of("elbow");
+  const jl::synthetic::SyntheticArm arm;
+  std::mt19937_64 rng(22);
+  int blended = 0;
+  for (int i = 0; i < 200; ++i) {
+    const auto p = arm.sample_valid(rng);
+    // Valid shoulders (inside the lattice, often between keyframes) and random ones (clamped).
+    const JointPose s = JointPose::of_rotation(i % 4 ? p.shoulder : jl::testing::random_rotation(rng));
+    const jl::limits::ConditionedLimit at = c.at(s);
+    blended += at.keyframes() > 1 ? 1 : 0;
+    EXPECT_EQ(at.keyframes(), c.evaluate(s, JointPose::of_angles(p.elbow[0], p.elbow[1])).keyframes);
+    // Several children per parent pose: the use it is made for (a search that moves the child).
+    for (int k = 0; k < 5; ++k) {
+      const JointPose e = JointPose::of_angles(p.elbow[0] + 0.3 * (k - 2), p.elbow[1] - 0.2 * k);
+      EXPECT_EQ(at.value(e), c.value(s, e)) << "pose " << i << ", child " << k;
+    }
+  }
+  EXPECT_GT(blended, 20);  // the blend itself is exercised, not only single keyframes
+  EXPECT_THROW((void)c.at(JointPose::of_angles(0.0, 0.0)), jl::InvalidInputError);  // 2 DOF for a 3-DOF parent
+  EXPECT_THROW((void)c.at(JointPose::of_rotation(Eigen::Quaterniond::Identity())).value(JointPose::of_rotation(Eigen::Quaterniond::Identity())),
+               jl::InvalidInputError);  // a rotation for the 2-DOF child
+  EXPECT_THROW((void)jl::limits::ConditionedLimit{}.value(JointPose::of_angles(0.0, 0.0)), jl::InvalidInputError);
+}

@@ -28,6 +28,7 @@
 ///
 /// Thread-safety: immutable once built; const methods may run concurrently.
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <span>
@@ -106,6 +107,28 @@ struct CouplingReport {
   std::int64_t keyframes = 0;        ///< stored keyframe limits, all levels
 };
 
+class Coupling;
+
+/// The conditioned child limit with the parent held at one pose (Coupling::at): the keyframe
+/// limits blended there and their weights. value(child) equals Coupling::value(parent, child)
+/// bit for bit, without redoing the parent's part (its coordinates, the lattice weights) at
+/// every call: for searches that move only the child, such as the projection's seeds. It refers
+/// to the coupling, which must outlive it.
+class ConditionedLimit {
+ public:
+  /// @throws InvalidInputError if made otherwise than by Coupling::at, or the child pose has the
+  ///         wrong DOF.
+  [[nodiscard]] double value(const JointPose& child) const;
+  [[nodiscard]] int keyframes() const { return count_; }  ///< distinct keyframe limits blended
+
+ private:
+  friend class Coupling;
+  const Coupling* coupling_ = nullptr;
+  std::array<const JointLimit*, 8> limits_{};
+  std::array<double, 8> weights_{};
+  int count_ = 0;
+};
+
 class Coupling {
  public:
   /// Learns the child's limit per keyframe voxel from paired frames.
@@ -152,9 +175,22 @@ class Coupling {
   /// The conditioned child's value only (no gradients); with `own`, its value goes to *own_value.
   [[nodiscard]] double value(const JointPose& parent, const JointPose& child, const JointLimit* own = nullptr,
                              double* own_value = nullptr) const;
+  /// The child's conditioned limit with the parent held at `parent`.
+  /// @throws InvalidInputError if the parent pose has the wrong DOF or is not finite.
+  [[nodiscard]] ConditionedLimit at(const JointPose& parent) const;
 
  private:
   Coupling() = default;
+  /// The distinct keyframes of the lattice corners around a parent point, their summed
+  /// weights and (kGradient) the weights' gradients in parent coordinates.
+  struct Corners {
+    std::array<std::int32_t, 8> keyframe{};
+    std::array<double, 8> weight{};
+    std::array<Eigen::Vector3d, 8> weight_gradient;
+    int count = 0;
+  };
+  template <bool kGradient>
+  [[nodiscard]] Corners corners(const Eigen::Vector3d& x) const;
   template <bool kGradient>
   void blend(const JointPose& parent, const JointPose& child, const JointLimit* own, const JointLimit* parent_limit,
              CoupledEvaluation& out) const;

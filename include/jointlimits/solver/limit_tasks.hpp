@@ -64,6 +64,9 @@ class LimitTasks {
   [[nodiscard]] bool valid(std::span<const limits::JointPose> poses, std::size_t j) const;
   /// Every joint valid.
   [[nodiscard]] bool valid(std::span<const limits::JointPose> poses) const;
+  /// valid(poses, j) for a coupled joint j at pose `child`, its parent held where `conditioned`
+  /// was made (coupling(j)->at(parent pose)): the same rule, for searches that move j alone.
+  [[nodiscard]] bool valid(const limits::JointPose& child, std::size_t j, const limits::ConditionedLimit& conditioned) const;
 
  private:
   std::vector<std::string> joints_;
