@@ -41,6 +41,7 @@ void register_project(CLI::App& app, GlobalOptions& g) {
     bool no_refine = false;
     int seeds = 4;
     int iterations = 30;
+    double min_progress = solver::ProjectionParams{}.min_progress;
     InputFlags input_flags;
   };
   auto st = std::make_shared<State>();
@@ -55,6 +56,9 @@ void register_project(CLI::App& app, GlobalOptions& g) {
   cmd->add_flag("--no-refine", st->no_refine, "return the seeds (nearest valid point towards the nearest primitive centres) without the solver");
   cmd->add_option("--seeds", st->seeds, "primitive centres tried per invalid joint")->check(CLI::Range(1, 64));
   cmd->add_option("--max-iterations", st->iterations, "solver iterations per frame")->check(CLI::Range(1, 1000));
+  cmd->add_option("--min-progress", st->min_progress, "stop refining a frame when an iteration gains less than this (radians)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   st->input_flags.add_to(*cmd);
   cmd->callback([st, &g]() {
     if (st->output == "-" && st->moved.empty()) {
@@ -70,6 +74,7 @@ void register_project(CLI::App& app, GlobalOptions& g) {
     solver::ProjectionParams params;
     params.seed_candidates = st->seeds;
     params.solver.max_iterations = st->iterations;
+    params.min_progress = st->min_progress;
     params.refine = !st->no_refine;
     params.rule = st->simple ? solver::StepRule::kSimple : solver::StepRule::kPriority;
     const auto t0 = std::chrono::steady_clock::now();

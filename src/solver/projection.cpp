@@ -42,7 +42,7 @@ class CentreIndex {
       }
     }
     if (cloud_.dims > 0 && !cloud_.data.empty()) {
-      tree_ = std::make_unique<Tree>(cloud_.dims, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+      tree_ = std::make_unique<Tree>(cloud_.dims, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(8));
       tree_->buildIndex();
     }
   }
@@ -311,7 +311,6 @@ struct Projector::Impl {
     constexpr int kHalvings = 12;
     constexpr double kAlive = 0.6;
     constexpr double kPenalty = 2.0;
-    constexpr double kMinProgress = 1e-4;  // radians of merit (0.006°)
     const SolverParams& sp = params.solver;
     const int n = tasks.dof();
     const std::size_t joints = poses.size();
@@ -400,7 +399,7 @@ struct Projector::Impl {
           best_valid = poses;
         }
       }
-      if (progress < kMinProgress) {
+      if (progress < params.min_progress) {
         out.outcome = valid ? Outcome::kConverged : Outcome::kConflict;
         break;
       }
@@ -434,6 +433,7 @@ struct Projector::Impl {
 Projector::Projector(const limits::JointLimitModel& model, std::vector<std::string> joints, ProjectionParams params) {
   if (params.seed_candidates < 1) throw InvalidInputError("projection: seed candidates must be ≥ 1");
   if (params.bisection_steps < 1) throw InvalidInputError("projection: bisection steps must be ≥ 1");
+  if (!(params.min_progress >= 0.0)) throw InvalidInputError("projection: the minimum progress must be ≥ 0");
   impl_ = std::make_unique<Impl>(model, std::move(joints), params);
 }
 Projector::~Projector() = default;

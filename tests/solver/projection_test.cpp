@@ -310,6 +310,32 @@ TEST(Projection, BadInputIsReportedNotAborted) {
   jl::solver::ProjectionParams bad;
   bad.seed_candidates = 0;
   EXPECT_THROW(jl::solver::Projector(arm_model(), kArm, bad), jl::InvalidInputError);
+  jl::solver::ProjectionParams no_progress;
+  no_progress.min_progress = -1e-4;
+  EXPECT_THROW(jl::solver::Projector(arm_model(), kArm, no_progress), jl::InvalidInputError);
+  no_progress.min_progress = std::nan("");
+  EXPECT_THROW(jl::solver::Projector(arm_model(), kArm, no_progress), jl::InvalidInputError);
+}
+
+TEST(Projection, ALargerMinimumProgressStopsSoonerAndStaysValid) {
+  std::mt19937_64 rng(23);
+  jl::solver::ProjectionParams coarse;
+  coarse.min_progress = 1e-2;
+  const jl::solver::Projector fine_proj(arm_model(), kArm), coarse_proj(arm_model(), kArm, coarse);
+  int fine_iterations = 0, coarse_iterations = 0, projected = 0;
+  for (int i = 0; i < 200; ++i) {
+    const auto p = random_arm(rng);
+    const auto f = fine_proj.project(p);
+    const auto c = coarse_proj.project(p);
+    if (f.was_valid) continue;
+    ++projected;
+    EXPECT_TRUE(c.made_valid);
+    EXPECT_LE(c.iterations, f.iterations) << "pose " << i;
+    fine_iterations += f.iterations;
+    coarse_iterations += c.iterations;
+  }
+  ASSERT_GT(projected, 100);
+  EXPECT_LT(coarse_iterations, fine_iterations);
 }
 
 TEST(Projection, TablesKeepColumnsFramesAndUnknownJoints) {

@@ -48,6 +48,9 @@ struct ProjectionParams {
   int seed_candidates = 4;   ///< nearest primitive centres tried per invalid joint
   int bisection_steps = 20;  ///< per candidate geodesic
   bool refine = true;        ///< false: return the seed (no solver)
+  /// The refinement stops after an iteration that lowers its merit (radians, docs/solver.md) by
+  /// less than this.
+  double min_progress = 1e-4;
   StepRule rule = StepRule::kPriority;
 
   [[nodiscard]] static SolverParams default_solver() {
