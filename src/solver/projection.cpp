@@ -407,7 +407,7 @@ struct Projector::Impl {
     if (!tasks.valid(poses)) {
       // Back to the valid set: the valid point nearest to the last iterate on the geodesic from
       // the best valid one (every joint moving together).
-      // Bisection to 1e-7 rad of the geodesic's length (at most 30 halvings).
+      // Bisection to 1e-6 rad of the geodesic's length (at most 30 halvings).
       const std::vector<JointPose> last = poses;
       double length2 = 0.0;
       for (std::size_t j = 0; j < joints; ++j) length2 += std::pow(distance(best_valid[j], last[j]), 2);

@@ -10,16 +10,19 @@
 ///    joint's own field; a centre is always inside its own field, F ≥ iso), the first valid
 ///    point of the geodesic (slerp for 3 DOF, a straight segment for angles) is found by
 ///    bisection, and the nearest of those is kept. For a coupled child, candidates must also
-///    satisfy the limit conditioned on the (seeded) parent. A 1-DOF interval is clamped.
+///    satisfy the limit conditioned on the (seeded) parent, and the first ones are the centres
+///    of the keyframe that holds there (a k-d tree per keyframe, built with the projector). A
+///    1-DOF interval is clamped.
 ///    The seed is needed because F and its gradient vanish outside the primitives' support.
 /// 3. **Refinement.** Task-priority steps (solver::priority_step, or simple_step with
 ///    StepRule::kSimple) start from the seed: the limits as inequality levels
 ///    (solver/limit_tasks.hpp) above a data level that pulls every joint back towards its input
 ///    pose (ball joints: log(q_in⁻¹ q), with the right Jacobian inverse; angles: their
 ///    difference). A step is kept only if every joint stays inside its support and a merit
-///    (distance + violation in radians) falls, else it is halved; an invalid last iterate is
-///    bisected back to the best valid one. This slides the seed along the boundary to a locally
-///    nearest valid pose (docs/solver.md).
+///    (distance + violation in radians) falls, else it is halved; it stops when an iteration
+///    gains less than `min_progress`. An invalid last iterate is bisected back to the best valid
+///    one. This slides the seed along the boundary to a locally nearest valid pose
+///    (docs/solver.md).
 /// 4. **The result** is the refined pose when it is valid and not farther than the seed (summed
 ///    displacement), else the seed. A frame no candidate can make valid (no seed found) comes
 ///    back unchanged with made_valid = false.
