@@ -268,8 +268,9 @@ class Spectral {
   }
 
   /// basis · complement(), for one row without forming the complement: the set-aside columns of
-  /// the basis, then its other columns times the reflector (below), B (I − 2 u uᵀ / uᵀu) without
-  /// its first column: O(n k) instead of the O(n k²) product.
+  /// the basis, then its other columns B times the reflector H = I − 2 u uᵀ / uᵀu without its
+  /// first column, O(n k) instead of the O(n k²) product. With u = w + sign(w₀) e₀, H maps e₀ to
+  /// −sign(w₀) w, so its other columns are an orthonormal complement of the one vector w.
   template <class M>
   [[nodiscard]] Mat times_complement(const M& basis) const {
     if (way_ != Way::kRow) return mul<Max>(basis, complement());
@@ -297,18 +298,11 @@ class Spectral {
   /// unit vectors of the set-aside zero columns first, then the compact complement.
   [[nodiscard]] Mat complement() const {
     if (rank() == 0) return Mat::Identity(k_, k_);
+    if (way_ == Way::kRow) return times_complement(Mat::Identity(k_, k_));  // one vector: its reflector
     const auto kc = static_cast<Index>(cols_.size());
     Mat compact;
     if (w_.cols() == kc) {
       compact = w_.rightCols(kc - rank());  // a full set of right vectors
-    } else if (way_ == Way::kRow) {
-      // One vector w: the reflector H = I − 2 u uᵀ / uᵀu, u = w + sign(w₀) e₀, maps e₀ to
-      // −sign(w₀) w; its other columns are an orthonormal complement of w.
-      Vec u = w_.col(0);
-      u(0) += u(0) >= 0.0 ? 1.0 : -1.0;
-      const double f = -2.0 / u.squaredNorm();
-      compact = f * mul<Max>(u, u.tail(kc - 1).transpose());
-      compact.bottomRows(kc - 1).diagonal().array() += 1.0;
     } else {
       // The kept vectors (wide): the last columns of a Householder basis of them.
       const Eigen::HouseholderQR<Mat> qr(w_);
@@ -495,15 +489,6 @@ Compressed compress(const std::vector<const Task*>& levels, int n) {
   return out;
 }
 
-/// The lowest level's step by Cholesky, where it provably equals Spectral's. B = J N (m × k,
-/// m ≥ k), G = BᵀB: if G − μI is positive definite for μ = max(ε², tol², tol² tr G,
-/// kGramRatio tr G) (ε: singular_region, left out when ≤ 0; tol: rank_tolerance), then, as
-/// σ_max² ≤ tr G, every singular value has σ² > μ: all are kept, none is in the singular region
-/// (λ is the floor), and G is well conditioned, so Spectral would take its Gram way. Its result
-/// Σ σ/(σ² + λ²) w uᵀ r is then (G + λ²I)⁻¹ Bᵀ r, and the level leaves no null space. Two
-/// Cholesky factorisations instead of an eigensolver: about 0.1 against 1.3 µs at k = 5
-/// (docs/solver.md). Only the lowest level: a higher one needs its right vectors for the
-/// complement. False (nothing set but g) when the test fails; Spectral is used then.
 /// The Cholesky factor L (lower triangle, in place; the strict upper triangle is left alone) of
 /// a symmetric k × k matrix; false when a pivot is not positive (not positive definite). A plain
 /// loop: for the sizes here (k ≤ n, a few to a few tens) Eigen's LLT spends more in its blocking
