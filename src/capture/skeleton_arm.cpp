@@ -103,18 +103,34 @@ ArmExtraction extract_arm(const io::SkeletonMotion& s, Side side, const Skeleton
   auto in_thorax = [&](const Matrix3d& G_th, const Matrix3d& G_seg) {
     return Matrix3d(M * (A_T.transpose() * G_th.transpose() * G_seg) * M);
   };
-  // Functional elbow hinge: the principal axis of the elbow joint's rotation away from rest, in
-  // the humerus joint's frame. When the motion flexes the elbow clearly about one axis, that axis
-  // is z_H at rest; otherwise the rest pose is taken to have zero humeral twist.
-  const Matrix3d R_elbow_rest = G0[hum].transpose() * G0[elb];
-  Matrix3d S = Matrix3d::Zero();
-  for (std::int64_t f = 0; f < s.frames(); ++f) {
-    const Matrix3d R = s.global(f, hum).toRotationMatrix().transpose() * s.global(f, elb).toRotationMatrix();
-    const Vector3d r = rotation::log(Quaterniond(R * R_elbow_rest.transpose()));
-    S += r * r.transpose();
-  }
+  // Functional elbow hinge, z_H at rest, from the motion (the header says why the plane first);
+  // without one the rest pose is taken to have zero humeral twist.
   std::optional<Vector3d> hinge_T;  // in the (mirrored) anatomical thorax at rest
   if (s.frames() > 0) {
+    // The plane the forearm sweeps: the normal of the best plane through the elbow → wrist
+    // directions, in the humerus joint's frame (the smallest eigenvector of their scatter). It
+    // needs a fan of directions (the middle eigenvalue, about the squared spread in radians,
+    // above 10⁻³) lying in a plane (the smallest below a tenth of it).
+    Matrix3d S = Matrix3d::Zero();
+    for (std::int64_t f = 0; f < s.frames(); ++f) {
+      const Eigen::Matrix3Xd P = s.joint_positions(f);
+      const Vector3d w = s.global(f, hum).toRotationMatrix().transpose() *
+                         (P.col(static_cast<Eigen::Index>(wri)) - P.col(static_cast<Eigen::Index>(elb)));
+      if (w.norm() > 1e-9) S += w.normalized() * w.normalized().transpose();
+    }
+    const Eigen::SelfAdjointEigenSolver<Matrix3d> eig(S / static_cast<double>(s.frames()));
+    const Vector3d l = eig.eigenvalues();
+    if (l[1] > 1e-3 && l[0] < 0.1 * l[1]) hinge_T = M * (T0.transpose() * (G0[hum] * eig.eigenvectors().col(0)));
+  }
+  if (!hinge_T && s.frames() > 0) {
+    // Otherwise the principal axis of the elbow joint's rotation away from rest.
+    const Matrix3d R_elbow_rest = G0[hum].transpose() * G0[elb];
+    Matrix3d S = Matrix3d::Zero();
+    for (std::int64_t f = 0; f < s.frames(); ++f) {
+      const Matrix3d R = s.global(f, hum).toRotationMatrix().transpose() * s.global(f, elb).toRotationMatrix();
+      const Vector3d r = rotation::log(Quaterniond(R * R_elbow_rest.transpose()));
+      S += r * r.transpose();
+    }
     const Eigen::SelfAdjointEigenSolver<Matrix3d> eig(S / static_cast<double>(s.frames()));
     const double l1 = eig.eigenvalues()[2], l2 = eig.eigenvalues()[1];
     if (l1 > 4.0 * l2 && std::sqrt(l1) > 10.0 * kPi / 180.0) {

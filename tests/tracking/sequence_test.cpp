@@ -112,6 +112,20 @@ TEST(TrackingSkeletonMotion, BvhRoundTripKeepsTheBodysJointPositions) {
 
 // On a real skeleton: the body at the subject's poses puts elbows and wrists within a few
 // centimetres of the skeleton's (the clavicles move, the body's shoulders do not).
+// On slash_002, whose elbow joints also carry forearm twist, the wrists were 9 cm off (median)
+// while the hinge came from the elbow rotation's principal axis (capture/skeleton_arm.hpp).
+TEST(TrackingSubject, BodyFollowsARealSkeletonWhoseElbowsAlsoTwist) {
+  const auto path = jl::testing::data_file("bvh/bandai-namco/dataset-1_slash_normal_002.bvh");
+  if (!path) GTEST_SKIP() << "shared data not available";
+  const jl::io::SkeletonMotion m = jl::io::read_bvh(path->string());
+  const auto map = jl::capture::SkeletonMap::detect(m);
+  ASSERT_TRUE(map.has_value());
+  std::vector<double> floor = jt::subject_motion(m, *map).floor;
+  std::sort(floor.begin(), floor.end());
+  EXPECT_LT(floor[floor.size() / 2], 0.02);
+  EXPECT_LT(floor.back(), 0.05);
+}
+
 TEST(TrackingSubject, BodyFollowsARealSkeleton) {
   const auto path = jl::testing::data_file("bvh/bandai-namco/dataset-1_byebye_normal_001.bvh");
   if (!path) GTEST_SKIP() << "shared data not available";

@@ -11,8 +11,12 @@
 /// down in a T-pose, palms to the thighs with the arms hanging — which is how BVH and Acclaim
 /// rest poses are defined in practice: the anatomical humerus at rest is the pure swing that
 /// takes the hanging direction to the rest arm direction, the forearm likewise from the humerus.
-/// When the motion flexes the elbow clearly about one axis, that axis fixes the humerus's twist
-/// instead (the functional hinge). Either way, elbows flex forward: if the median flexion comes
+/// When the motion flexes the elbow, the hinge fixes the humerus's twist instead (the functional
+/// hinge): the normal of the plane the forearm (elbow → wrist) sweeps in the humerus, or, when
+/// those directions span no clear plane, the principal axis of the elbow joint's rotation. The
+/// plane comes first because an elbow joint may also carry the forearm's twist (Bandai Namco's
+/// do), which tilts the rotation's principal axis off the hinge (by up to 41° there) and pushes
+/// the forearm out of the flexion plane (up to 25° RMS); the plane is blind to the twist. Either way, elbows flex forward: if the median flexion comes
 /// out negative, the hinge's sign is reversed, or, without a hinge, the rest twist is taken as a
 /// half turn (some rest poses, e.g. Bandai Namco's left arms, are not zero-twist).
 /// Left arms are mirrored (z → −z in the thorax) like marker data.

@@ -19,8 +19,9 @@
 ///   legs are in the skeleton; neck from the neck joint. Everything else keeps its default.
 ///
 /// The skeleton's shoulder joints move with its clavicles; the body's shoulders are fixed on the
-/// thorax. So even at the true pose the body's elbows and wrists sit a few centimetres from the
-/// skeleton's: `SubjectMotion::floor` measures that model error per frame.
+/// thorax. So even at the true pose the body's elbows and wrists sit up to a few centimetres from
+/// the skeleton's (5–16 mm on average on the benchmark's Bandai Namco clips):
+/// `SubjectMotion::floor` measures that model error per frame.
 
 #include <array>
 #include <cstdint>
