@@ -149,6 +149,7 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     bool no_limits = false, json = false;
     int iterations = 8;
     int refit = tracking::TrackerParams{}.refit_iterations;
+    double root_prior = tracking::TrackerParams{}.root_prior;
   };
   auto st = std::make_shared<State>();
   CLI::App* cmd = app.add_subcommand("track", "fit the soft-body upper body to a sequence of point clouds, with the joint limits as "
@@ -163,6 +164,8 @@ void register_track(CLI::App& app, GlobalOptions& g) {
   cmd->add_option("--max-iterations", st->iterations, "solver iterations per frame")->check(CLI::Range(1, 1000));
   cmd->add_option("--refit-iterations", st->refit, "with limits: iterations after a projection, inside the valid set (0: none)")
       ->check(CLI::Range(0, 1000));
+  cmd->add_option("--root-prior", st->root_prior, "weight of the prior holding the thorax at its predicted pose, per metre and radian (0: none)")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--json", st->json, "print the summary as one JSON object on stdout");
   cmd->callback([st, &g]() {
     const auto model = std::make_shared<const limits::JointLimitModel>(limits::load_model(st->model));
@@ -173,6 +176,7 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     params.enforce_limits = !st->no_limits;
     params.max_iterations = st->iterations;
     params.refit_iterations = st->refit;
+    params.root_prior = st->root_prior;
     if (st->csv == "-" && (st->json || !g.quiet)) {
       throw InvalidInputError("track: --csv - writes the CSV to stdout; add --quiet and leave out --json");
     }

@@ -275,6 +275,15 @@ TEST_F(TrackCli, NoLimitsTracksAndStillReportsTheLimits) {
   const Result bad = run({"track", seq, "--model", m, "--refit-iterations", "-1"});
   EXPECT_NE(bad.code, 0);
   EXPECT_TRUE(contains(bad.err, "--refit-iterations")) << describe(bad);
+  // The root prior: 0 (none) runs, and the thorax then moves more freely than with the default,
+  // so the errors differ; a negative weight is refused.
+  const json held_root = parse_object(ok({"track", seq, "--model", m, "--json"}));
+  const json free_root = parse_object(ok({"track", seq, "--model", m, "--root-prior", "0", "--json"}));
+  EXPECT_EQ(free_root.value("frames", -1), 5);
+  EXPECT_NE(free_root.value("elbow_error_mm", -1.0), held_root.value("elbow_error_mm", -1.0));
+  const Result bad_prior = run({"track", seq, "--model", m, "--root-prior", "-1"});
+  EXPECT_NE(bad_prior.code, 0);
+  EXPECT_TRUE(contains(bad_prior.err, "--root-prior")) << describe(bad_prior);
 }
 
 // The tracked BVH plays at the sequence's rate (sequence.json, the clouds' times), not 14 Hz.
