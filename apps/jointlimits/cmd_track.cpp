@@ -17,6 +17,7 @@
 #include "jointlimits/limits/model_io.hpp"
 #include "jointlimits/synthetic/stereo.hpp"
 #include "jointlimits/tracking/sequence.hpp"
+#include "jointlimits/tracking/shape_fit.hpp"
 #include "jointlimits/tracking/soft_body.hpp"
 
 namespace jointlimits::cli {
@@ -150,6 +151,7 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     int iterations = 8;
     int refit = tracking::TrackerParams{}.refit_iterations;
     double root_prior = tracking::TrackerParams{}.root_prior;
+    bool no_trunk_fit = false;
   };
   auto st = std::make_shared<State>();
   CLI::App* cmd = app.add_subcommand("track", "fit the soft-body upper body to a sequence of point clouds, with the joint limits as "
@@ -166,6 +168,8 @@ void register_track(CLI::App& app, GlobalOptions& g) {
       ->check(CLI::Range(0, 1000));
   cmd->add_option("--root-prior", st->root_prior, "weight of the prior holding the thorax at its predicted pose, per metre and radian (0: none)")
       ->check(CLI::NonNegativeNumber);
+  cmd->add_flag("--no-trunk-fit", st->no_trunk_fit,
+                "keep the default trunk instead of fitting it to the first cloud at the start pose (docs/tracking.md)");
   cmd->add_flag("--json", st->json, "print the summary as one JSON object on stdout");
   cmd->callback([st, &g]() {
     const auto model = std::make_shared<const limits::JointLimitModel>(limits::load_model(st->model));
@@ -194,7 +198,14 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     // Each point is explained by the one segment nearest it (docs/tracking.md).
     tracking::SoftBodyParams body_params;
     body_params.attachment = tracking::Attachment::kNearestSegment;
-    const tracking::Tracker tracker(tracking::upper_body_soft_body(truth.dimensions, {}, body_params), model, params);
+    // The trunk fitted to the first cloud at the start pose (tracking/shape_fit.hpp), unless asked not to.
+    tracking::SoftBody soft = tracking::upper_body_soft_body(truth.dimensions, {}, body_params);
+    std::optional<tracking::TrunkFit> trunk;
+    if (!st->no_trunk_fit) {
+      trunk = tracking::fit_trunk(soft, truth.poses.front(), clouds.front().points);
+      soft = trunk->body;
+    }
+    const tracking::Tracker tracker(std::move(soft), model, params);
     bool scored = clouds.size() == truth.frames.size();
     for (std::size_t k = 0; scored && k < clouds.size(); ++k) scored = clouds[k].frame == truth.frames[k];
     if (!scored && !g.quiet) {
@@ -217,8 +228,16 @@ void register_track(CLI::App& app, GlobalOptions& g) {
       nlohmann::json j = summary_json(s, scored);
       j["limits"] = !st->no_limits;
       j["sequence"] = st->sequence;
+      if (trunk) {
+        j["trunk_fit"] = {{"points", trunk->points}, {"iterations", trunk->iterations}, {"cost_before", trunk->cost_before},
+                          {"cost_after", trunk->cost_after}};
+      }
       std::cout << j.dump() << "\n";
     } else if (!g.quiet) {
+      if (trunk) {
+        std::cout << st->sequence << ": trunk fitted to the first cloud (" << trunk->points << " points, cost " << number(trunk->cost_before)
+                  << " -> " << number(trunk->cost_after) << ")\n";
+      }
       std::cout << st->sequence << ": " << s.frames << " frames, " << (st->no_limits ? "without" : "with") << " limits: "
                 << s.invalid_frames << " invalid under the model";
       if (scored) {

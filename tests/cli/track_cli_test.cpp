@@ -281,6 +281,13 @@ TEST_F(TrackCli, NoLimitsTracksAndStillReportsTheLimits) {
   const json free_root = parse_object(ok({"track", seq, "--model", m, "--root-prior", "0", "--json"}));
   EXPECT_EQ(free_root.value("frames", -1), 5);
   EXPECT_NE(free_root.value("elbow_error_mm", -1.0), held_root.value("elbow_error_mm", -1.0));
+  // The trunk is fitted to the first cloud unless --no-trunk-fit, and the summary says so.
+  ASSERT_TRUE(held_root.contains("trunk_fit")) << held_root.dump();
+  EXPECT_GT(held_root["trunk_fit"].value("points", 0), 0);
+  EXPECT_LE(held_root["trunk_fit"].value("cost_after", 1e9), held_root["trunk_fit"].value("cost_before", 0.0));
+  const json default_trunk = parse_object(ok({"track", seq, "--model", m, "--no-trunk-fit", "--json"}));
+  EXPECT_FALSE(default_trunk.contains("trunk_fit"));
+  EXPECT_NE(default_trunk.value("elbow_error_mm", -1.0), held_root.value("elbow_error_mm", -1.0));
   const Result bad_prior = run({"track", seq, "--model", m, "--root-prior", "-1"});
   EXPECT_NE(bad_prior.code, 0);
   EXPECT_TRUE(contains(bad_prior.err, "--root-prior")) << describe(bad_prior);
