@@ -9,6 +9,8 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <cstdlib>
+#include <numbers>
 #include <vector>
 
 #include "jointlimits/core/random.hpp"
@@ -17,6 +19,8 @@
 #include "jointlimits/limits/check.hpp"
 #include "jointlimits/limits/learn.hpp"
 #include "jointlimits/limits/model.hpp"
+#include "jointlimits/limits/model_io.hpp"
+#include "jointlimits/solver/projection.hpp"
 #include "jointlimits/rotation/quaternion.hpp"
 #include "jointlimits/synthetic/arm.hpp"
 
@@ -234,6 +238,55 @@ void BM_HierarchicalValue(benchmark::State& state) {
   annotate_arm(state, f);
 }
 
+// The same check on a model from a file, e.g. one learned from real recordings:
+//   JOINTLIMITS_BENCH_MODEL=uiprmd.json jointlimits_bench --benchmark_filter=HierarchicalCheckModelFile
+// (a shoulder and an elbow coupled to it). Its 4,096 poses: half uniform random (shoulder Haar,
+// elbow angles uniform in [−π, π]), half valid, found by projecting uniform random poses onto the
+// valid set (so near its boundary, where a solver's queries are).
+void BM_HierarchicalCheckModelFile(benchmark::State& state) {
+  const char* path = std::getenv("JOINTLIMITS_BENCH_MODEL");
+  if (path == nullptr) {
+    state.SkipWithError("set JOINTLIMITS_BENCH_MODEL to a model file with a shoulder and an elbow coupled to it");
+    return;
+  }
+  struct Queries {
+    jl::limits::JointLimitModel model;
+    std::vector<jl::limits::JointPose> shoulders, elbows;
+  };
+  static const Queries q = [&] {
+    Queries out{jl::limits::load_model(path), {}, {}};
+    const jl::solver::Projector projector(out.model, {"shoulder", "elbow"});
+    std::mt19937_64 rng(2);
+    while (out.shoulders.size() < 4096) {
+      std::vector<jl::limits::JointPose> p{jl::limits::JointPose::of_rotation(jl::random::uniform_rotation(rng)),
+                                           jl::limits::JointPose::of_angles(jl::random::uniform(rng, -std::numbers::pi, std::numbers::pi),
+                                                                            jl::random::uniform(rng, -std::numbers::pi, std::numbers::pi))};
+      if (out.shoulders.size() % 2 == 1) {
+        const jl::solver::FrameProjection r = projector.project(p);
+        if (!r.made_valid) continue;
+        p = r.poses;
+      }
+      out.shoulders.push_back(p[0]);
+      out.elbows.push_back(p[1]);
+    }
+    return out;
+  }();
+  const jl::limits::Coupling* elbow = q.model.coupling_of("elbow");
+  if (elbow == nullptr || q.model.find("shoulder") == nullptr) {
+    state.SkipWithError("the model has no shoulder with an elbow coupled to it");
+    return;
+  }
+  const jl::limits::JointLimit& shoulder = q.model.at("shoulder");
+  const jl::limits::JointLimit& own = q.model.at("elbow");
+  std::size_t i = 0;
+  for (auto _ : state) {
+    const std::size_t k = i++ & 4095;
+    benchmark::DoNotOptimize(elbow->evaluate(q.shoulders[k], q.elbows[k], &own, &shoulder));
+  }
+  state.counters["keyframes"] = static_cast<double>(elbow->keyframes().size());
+  state.SetItemsProcessed(state.iterations());
+}
+
 // The machine's latency for one dependent load from a buffer of the given size (MB), random
 // cache lines in one cycle (a pointer chase): the yardstick for the lookups above, whose cost
 // beyond BM_HierarchicalCheckCacheResident is such loads.
@@ -276,6 +329,7 @@ BENCHMARK(BM_HierarchicalCheckCacheResident);
 BENCHMARK(BM_HierarchicalCheckTwoCalls);
 BENCHMARK(BM_HierarchicalCheckPath);
 BENCHMARK(BM_HierarchicalValue);
+BENCHMARK(BM_HierarchicalCheckModelFile);
 BENCHMARK(BM_DependentLoadLatency)->ArgName("MB")->Arg(1)->Arg(4)->Arg(32);
 BENCHMARK(BM_CheckTableBatch)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 BENCHMARK(BM_FieldLearn)->Arg(100000)->Arg(1000000)->Unit(benchmark::kMillisecond)->Iterations(3);
