@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <numbers>
+#include <string>
 #include <vector>
 
 #include "jointlimits/core/random.hpp"
@@ -252,12 +253,27 @@ void BM_HierarchicalCheckModelFile(benchmark::State& state) {
   struct Queries {
     jl::limits::JointLimitModel model;
     std::vector<jl::limits::JointPose> shoulders, elbows;
+    std::string error;  // why the benchmark cannot run, or empty
   };
   static const Queries q = [&] {
-    Queries out{jl::limits::load_model(path), {}, {}};
+    Queries out;
+    try {
+      out.model = jl::limits::load_model(path);
+    } catch (const std::exception& e) {
+      out.error = e.what();
+      return out;
+    }
+    if (out.model.find("shoulder") == nullptr || out.model.coupling_of("elbow") == nullptr) {
+      out.error = std::string(path) + ": no shoulder with an elbow coupled to it";
+      return out;
+    }
     const jl::solver::Projector projector(out.model, {"shoulder", "elbow"});
     std::mt19937_64 rng(2);
-    while (out.shoulders.size() < 4096) {
+    for (int attempts = 0; out.shoulders.size() < 4096; ++attempts) {
+      if (attempts > 100000) {
+        out.error = std::string(path) + ": fewer than 2,048 of 100,000 projections made a pose valid";
+        return out;
+      }
       std::vector<jl::limits::JointPose> p{jl::limits::JointPose::of_rotation(jl::random::uniform_rotation(rng)),
                                            jl::limits::JointPose::of_angles(jl::random::uniform(rng, -std::numbers::pi, std::numbers::pi),
                                                                             jl::random::uniform(rng, -std::numbers::pi, std::numbers::pi))};
@@ -271,11 +287,11 @@ void BM_HierarchicalCheckModelFile(benchmark::State& state) {
     }
     return out;
   }();
-  const jl::limits::Coupling* elbow = q.model.coupling_of("elbow");
-  if (elbow == nullptr || q.model.find("shoulder") == nullptr) {
-    state.SkipWithError("the model has no shoulder with an elbow coupled to it");
+  if (!q.error.empty()) {
+    state.SkipWithError(q.error.c_str());
     return;
   }
+  const jl::limits::Coupling* elbow = q.model.coupling_of("elbow");
   const jl::limits::JointLimit& shoulder = q.model.at("shoulder");
   const jl::limits::JointLimit& own = q.model.at("elbow");
   std::size_t i = 0;

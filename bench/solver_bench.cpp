@@ -3,6 +3,8 @@
 // [−180°, 180°)², the protocol of issue 5 (`jointlimits synth --kind uniform-all`).
 #include <benchmark/benchmark.h>
 
+#include <string>
+
 #include <cstdlib>
 #include <numbers>
 #include <random>
@@ -91,7 +93,19 @@ void BM_ProjectUniformModelFile(benchmark::State& state) {
     state.SkipWithError("set JOINTLIMITS_BENCH_MODEL to a model file with shoulder and elbow");
     return;
   }
-  static const jl::limits::JointLimitModel model = jl::limits::load_model(path);
+  static std::string error;
+  static const jl::limits::JointLimitModel model = [&] {
+    try {
+      return jl::limits::load_model(path);
+    } catch (const std::exception& e) {
+      error = e.what();
+      return jl::limits::JointLimitModel{};
+    }
+  }();
+  if (!error.empty()) {
+    state.SkipWithError(error.c_str());
+    return;
+  }
   project_all(state, model, jl::solver::StepRule::kPriority, true);
 }
 

@@ -201,7 +201,13 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     // The trunk fitted to the first cloud at the start pose (tracking/shape_fit.hpp), unless asked not to.
     tracking::SoftBody soft = tracking::upper_body_soft_body(truth.dimensions, {}, body_params);
     std::optional<tracking::TrunkFit> trunk;
-    if (!st->no_trunk_fit) {
+    // The start pose is the subject file's first frame: the fit needs the cloud of that frame.
+    const bool same_start = clouds.front().frame == truth.frames.front();
+    if (!st->no_trunk_fit && !same_start && !g.quiet) {
+      std::cerr << "jointlimits: warning: the first cloud (frame " << clouds.front().frame << ") is not the subject file's first frame ("
+                << truth.frames.front() << "): the trunk is not fitted\n";
+    }
+    if (!st->no_trunk_fit && same_start) {
       trunk = tracking::fit_trunk(soft, truth.poses.front(), clouds.front().points);
       soft = trunk->body;
     }

@@ -27,6 +27,21 @@ std::vector<char> trunk_joints(const kinematics::Body& body) {
   return trunk;
 }
 
+// 2 ρ(r): the robust loss whose IRLS weight is robust_weight (w = ρ'(r) / r), so that a step that
+// lowers Σ w r² with the weights held also lowers Σ 2 ρ(r) (majorisation), constant from the
+// cut-off on (and for a non-finite r).
+double robust_loss2(double r, const RobustWeighting& w) {
+  if (!std::isfinite(r) || r >= w.cutoff) r = w.cutoff;
+  const double t2 = (r / w.scale) * (r / w.scale);
+  switch (w.kernel) {
+    case RobustKernel::kLeastSquares: return r * r;
+    case RobustKernel::kHuber: return std::abs(r) <= w.scale ? r * r : 2.0 * w.scale * std::abs(r) - w.scale * w.scale;
+    case RobustKernel::kCauchy: return w.scale * w.scale * std::log1p(t2);
+    case RobustKernel::kGemanMcClure: return r * r / (1.0 + t2);
+  }
+  return r * r;
+}
+
 }  // namespace
 
 TrunkFit fit_trunk(const SoftBody& body, const kinematics::BodyPose& pose, const Eigen::Ref<const Eigen::Matrix3Xd>& points,
@@ -99,25 +114,28 @@ TrunkFit fit_trunk(const SoftBody& body, const kinematics::BodyPose& pose, const
   }
   prior2 *= mu2;
   VectorXd p = VectorXd::Zero(np), r, w(m), trial_r;
+  // The objective: Σ 2 ρ(r_i) + the prior. Each step solves the weighted normal equations with
+  // the current weights (IRLS) and is kept only if the objective falls.
   auto cost = [&](const VectorXd& res, const VectorXd& at) {
-    return (w.array() * res.array().square()).sum() + (prior2.array() * at.array().square()).sum();
+    double sum = 0.0;
+    for (Index i = 0; i < res.size(); ++i) sum += robust_loss2(res[i], params.robust);
+    return sum + (prior2.array() * at.array().square()).sum();
   };
   residuals(p, r);
-  robust_weights(r, params.robust, w);
-  const VectorXd start_weights = w;
   out.cost_before = cost(r, p);
   double lambda = 1e-3;
   constexpr double kStep = 1e-5;
   MatrixXd jac(m, np);
   for (int it = 0; it < params.max_iterations; ++it) {
     residuals(p, r);
-    robust_weights(r, params.robust, w);
+    robust_weights(r, params.robust, w);  // 0 for a non-finite residual
     const double current = cost(r, p);
+    r = r.array().isFinite().select(r, 0.0);  // such a point then adds nothing to the equations
     for (Index q = 0; q < np; ++q) {
       VectorXd pq = p;
       pq[q] += kStep;
       residuals(pq, trial_r);
-      jac.col(q) = (trial_r - r) / kStep;
+      jac.col(q) = ((trial_r - r) / kStep).array().isFinite().select((trial_r - r) / kStep, 0.0);
     }
     MatrixXd a = jac.transpose() * w.asDiagonal() * jac;
     a.diagonal() += prior2;
@@ -142,7 +160,6 @@ TrunkFit fit_trunk(const SoftBody& body, const kinematics::BodyPose& pose, const
     ++out.iterations;
   }
   residuals(p, r);
-  w = start_weights;  // both costs with the start's weights
   out.cost_after = cost(r, p);
   for (Index k = 0; k < count; ++k) {
     out.shift[static_cast<std::size_t>(k)] = p.segment<3>(6 * k);

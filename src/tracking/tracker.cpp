@@ -20,7 +20,8 @@ bool finite_params(const TrackerParams& p) {
   const solver::SolverParams& s = p.solver;
   return std::isfinite(p.step_tolerance) && std::isfinite(p.cost_tolerance) && std::isfinite(s.max_step) &&
          std::isfinite(s.min_damping) && std::isfinite(s.max_damping) && std::isfinite(s.singular_region) &&
-         std::isfinite(s.inequality_target) && std::isfinite(p.robust.scale) && std::isfinite(p.robust.cutoff);
+         std::isfinite(s.inequality_target) && std::isfinite(p.robust.scale) && std::isfinite(p.robust.cutoff) &&
+         std::isfinite(p.root_prior) && p.root_prior >= 0.0;
 }
 
 }  // namespace
@@ -43,7 +44,7 @@ struct Tracker::Impl {
   Impl(SoftBody s, std::shared_ptr<const limits::JointLimitModel> m, TrackerParams p)
       : soft(std::move(s)), model(std::move(m)), params(p) {
     if (params.max_iterations < 0 || params.refit_iterations < 0 || params.halvings < 0 || !finite_params(params)) {
-      throw InvalidInputError("tracker: iterations and halvings must be ≥ 0 and every parameter finite");
+      throw InvalidInputError("tracker: iterations and halvings must be ≥ 0, every parameter finite and the root prior ≥ 0");
     }
     if (!model) return;
     const kinematics::Body& body = soft.body();

@@ -80,8 +80,9 @@ TEST(SkeletonArm, TheForearmsPlaneFixesTheHingeWhenTheElbowJointAlsoTwists) {
       ASSERT_NEAR(elbow(0, f), flexion[static_cast<std::size_t>(f)] * kDeg, 0.05 * kDeg) << "side " << static_cast<int>(side) << " frame " << f;
     }
   }
-  // The right forearm's twist follows the coupled twist (sign: pronation positive), up to the
-  // rest pose's zero.
+  // The right forearm's twist follows the coupled twist, 0.6 per unit of flexion (its sign
+  // depends on the side's pronation convention, so only the magnitude is checked), up to the rest
+  // pose's zero.
   const jl::capture::ArmExtraction right = jl::capture::extract_arm(m, jl::capture::Side::kRight, *map);
   const Eigen::MatrixXd& elbow = right.table.joints[1].values;
   const double slope = (elbow(1, 15) - elbow(1, 45)) / ((flexion[15] - flexion[45]) * kDeg);

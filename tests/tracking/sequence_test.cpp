@@ -110,10 +110,9 @@ TEST(TrackingSkeletonMotion, BvhRoundTripKeepsTheBodysJointPositions) {
   EXPECT_THROW((void)jt::skeleton_motion(body, poses, 0.0, "x"), jl::InvalidInputError);
 }
 
-// On a real skeleton: the body at the subject's poses puts elbows and wrists within a few
-// centimetres of the skeleton's (the clavicles move, the body's shoulders do not).
-// On slash_002, whose elbow joints also carry forearm twist, the wrists were 9 cm off (median)
-// while the hinge came from the elbow rotation's principal axis (capture/skeleton_arm.hpp).
+// On slash_002, whose elbow joints also carry forearm twist, the body at the subject's poses
+// missed the wrists by 9 cm (median) while the hinge came from the elbow rotation's principal
+// axis (capture/skeleton_arm.hpp); now by under 2 cm.
 TEST(TrackingSubject, BodyFollowsARealSkeletonWhoseElbowsAlsoTwist) {
   const auto path = jl::testing::data_file("bvh/bandai-namco/dataset-1_slash_normal_002.bvh");
   if (!path) GTEST_SKIP() << "shared data not available";
@@ -126,6 +125,8 @@ TEST(TrackingSubject, BodyFollowsARealSkeletonWhoseElbowsAlsoTwist) {
   EXPECT_LT(floor.back(), 0.05);
 }
 
+// On a real skeleton: the body at the subject's poses puts elbows and wrists within a few
+// centimetres of the skeleton's (the clavicles move, the body's shoulders do not).
 TEST(TrackingSubject, BodyFollowsARealSkeleton) {
   const auto path = jl::testing::data_file("bvh/bandai-namco/dataset-1_byebye_normal_001.bvh");
   if (!path) GTEST_SKIP() << "shared data not available";

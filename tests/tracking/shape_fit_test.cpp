@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "jointlimits/core/error.hpp"
@@ -48,7 +49,11 @@ TEST(TrunkFit, RecoversADisplacedAndResizedTrunk) {
   const kin::BodyPose pose = arms_out(start.body());
   const Eigen::Matrix3Xd points = tr::skin_points(subject, pose, 3000, 7);
 
-  const tr::TrunkFit fit = tr::fit_trunk(start, pose, points);
+  // A non-finite point among them changes nothing.
+  Eigen::Matrix3Xd with_nan(3, points.cols() + 1);
+  with_nan << points, Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  const tr::TrunkFit fit = tr::fit_trunk(start, pose, with_nan);
+  EXPECT_EQ(fit.shift, tr::fit_trunk(start, pose, points).shift);
   EXPECT_GT(fit.points, 1000);
   EXPECT_GT(fit.iterations, 0);
   EXPECT_LT(fit.cost_after, 0.2 * fit.cost_before);
@@ -85,9 +90,21 @@ TEST(TrunkFit, NoTrunkPointsLeaveTheBodyAndBadInputIsRefused) {
   bad.regularisation = 0.0;
   EXPECT_THROW((void)tr::fit_trunk(start, pose, far, bad), jl::InvalidInputError);
   bad = {};
+  bad.min_gradient = std::numeric_limits<double>::infinity();
+  EXPECT_THROW((void)tr::fit_trunk(start, pose, far, bad), jl::InvalidInputError);
+  bad = {};
+  bad.robust.scale = -1.0;
+  EXPECT_THROW((void)tr::fit_trunk(start, pose, far, bad), jl::InvalidInputError);
+  bad = {};
   bad.max_iterations = -1;
   EXPECT_THROW((void)tr::fit_trunk(start, pose, far, bad), jl::InvalidInputError);
   kin::BodyPose wrong = pose;
   wrong.joints.pop_back();
   EXPECT_THROW((void)tr::fit_trunk(start, wrong, far), jl::InvalidInputError);
+  // A body without a trunk metaball has nothing to fit.
+  std::vector<tr::Metaball> limbs;
+  for (const tr::Metaball& m : start.metaballs())
+    if (m.joint != 0 && start.body().joint(m.joint).type != kin::JointType::kFixed) limbs.push_back(m);
+  const tr::SoftBody no_trunk(start.body(), limbs, start.params());
+  EXPECT_THROW((void)tr::fit_trunk(no_trunk, pose, far), jl::InvalidInputError);
 }

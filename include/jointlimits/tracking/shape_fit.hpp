@@ -13,13 +13,16 @@
 /// - **Parameters:** per trunk metaball, its centre (3, metres, in its joint's frame, added) and
 ///   the logarithms of its semi-axes' scale factors (3). Orientations and every other metaball
 ///   are kept.
-/// - **Cost:** Σ_i w_i r_i² over the trunk points, r_i = D(x_i) / max(|∇_x D(x_i)|, min_gradient)
-///   with the normalisation of the start (the tracker's metric residuals), w_i the robust weights
-///   of the current residuals; plus reg² · m · Σ (shift² + (a · s)²), m the number of trunk
+/// - **Cost:** Σ_i 2 ρ(r_i) over the trunk points, r_i = D(x_i) / max(|∇_x D(x_i)|, min_gradient)
+///   with the normalisation of the start (the tracker's metric residuals), ρ the robust loss whose
+///   IRLS weight is `robust` (Cauchy by default: ρ = c²/2 · log(1 + r²/c²), constant from the
+///   cut-off on); plus reg² · m · Σ (shift² + (a · s)²), m the number of trunk
 ///   points, a semi-axis a with log-scale s counted as the surface's move a · s: a prior, in
 ///   metres of surface, that keeps metaballs the data does not see where they were.
-/// - **Solver:** Levenberg–Marquardt with a forward-difference Jacobian (step 10⁻⁵), at most
-///   `max_iterations` accepted steps; a step is kept only if the cost falls. Deterministic.
+/// - **Solver:** Levenberg–Marquardt on the normal equations weighted by the current robust
+///   weights (IRLS), with a forward-difference Jacobian (step 10⁻⁵); a step is kept only if the
+///   cost falls, so cost_after ≤ cost_before; at most `max_iterations` accepted steps.
+///   Deterministic.
 ///
 /// Thread-safety: a pure function of its arguments.
 
@@ -45,7 +48,7 @@ struct TrunkFit {
   int points = 0;                ///< trunk points used
   int iterations = 0;            ///< accepted steps
   double cost_before = 0.0;      ///< the cost at the start
-  double cost_after = 0.0;       ///< the cost at the result, with the start's robust weights
+  double cost_after = 0.0;       ///< the cost at the result (≤ cost_before)
   /// Per fitted metaball: the centre shift (joint frame, metres) and the semi-axes' scale.
   std::vector<Eigen::Vector3d> shift, scale;
 };

@@ -20,7 +20,7 @@
 ///
 /// The skeleton's shoulder joints move with its clavicles; the body's shoulders are fixed on the
 /// thorax. So even at the true pose the body's elbows and wrists sit up to a few centimetres from
-/// the skeleton's (5–16 mm on average on the benchmark's Bandai Namco clips):
+/// the skeleton's (5–12 mm on average over the tracking benchmark's Bandai Namco sequences):
 /// `SubjectMotion::floor` measures that model error per frame.
 
 #include <array>

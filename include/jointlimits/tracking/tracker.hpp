@@ -110,7 +110,8 @@ class Tracker {
  public:
   /// @param model  may be null: no limits at all (every frame valid).
   /// @throws InvalidInputError if a limited joint's DOF differs from its model joint's, or a
-  ///         parameter is out of range (max_iterations, refit_iterations or halvings < 0, non-finite values).
+  ///         parameter is out of range (max_iterations, refit_iterations or halvings < 0, root_prior < 0,
+  ///         non-finite values).
   Tracker(SoftBody body, std::shared_ptr<const limits::JointLimitModel> model, TrackerParams params = {});
   ~Tracker();
   Tracker(Tracker&&) noexcept;
