@@ -30,7 +30,6 @@
 #include "jointlimits/limits/model_io.hpp"
 #include "jointlimits/synthetic/arm.hpp"
 #include "jointlimits/tracking/sequence.hpp"
-#include "jointlimits/tracking/shape_fit.hpp"
 #include "jointlimits/tracking/soft_body.hpp"
 #include "jointlimits/tracking/subject.hpp"
 #include "jointlimits/tracking/tracker.hpp"
@@ -230,12 +229,8 @@ void BM_TrackSequenceFile(benchmark::State& state) {
   }
   jt::TrackerParams params;
   params.enforce_limits = state.range(0) != 0;
-  jt::SoftBodyParams body_params;
-  body_params.attachment = jt::Attachment::kNearestSegment;
-  // As `jointlimits track`: the trunk fitted to the first cloud at the start pose (not timed).
-  jt::SoftBody soft = jt::upper_body_soft_body(in.truth.dimensions, {}, body_params);
-  if (in.clouds.front().frame == in.truth.frames.front()) soft = jt::fit_trunk(soft, in.truth.poses.front(), in.clouds.front().points).body;
-  const jt::Tracker tracker(std::move(soft), in.model, params);
+  // The body as `jointlimits track` builds it, its trunk fitted (not timed).
+  const jt::Tracker tracker(jt::sequence_body(in.truth, in.clouds, true).body, in.model, params);
   const jt::SequenceTruth* truth = in.clouds.size() == in.truth.frames.size() ? &in.truth : nullptr;
   jt::TrackRun run;
   double ms = 0.0;

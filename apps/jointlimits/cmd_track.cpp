@@ -17,8 +17,6 @@
 #include "jointlimits/limits/model_io.hpp"
 #include "jointlimits/synthetic/stereo.hpp"
 #include "jointlimits/tracking/sequence.hpp"
-#include "jointlimits/tracking/shape_fit.hpp"
-#include "jointlimits/tracking/soft_body.hpp"
 
 namespace jointlimits::cli {
 namespace {
@@ -195,23 +193,15 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     const bool spaced = clouds.size() >= 2 && clouds[1].time > clouds[0].time;
     const double clouds_rate = stated.value_or(spaced ? 1.0 / (clouds[1].time - clouds[0].time) : read_rate);
     if (clouds.empty()) throw InvalidInputError(st->sequence + ": no cloud");
-    // Each point is explained by the one segment nearest it (docs/tracking.md).
-    tracking::SoftBodyParams body_params;
-    body_params.attachment = tracking::Attachment::kNearestSegment;
-    // The trunk fitted to the first cloud at the start pose (tracking/shape_fit.hpp), unless asked not to.
-    tracking::SoftBody soft = tracking::upper_body_soft_body(truth.dimensions, {}, body_params);
-    std::optional<tracking::TrunkFit> trunk;
-    // The start pose is the subject file's first frame: the fit needs the cloud of that frame.
-    const bool same_start = clouds.front().frame == truth.frames.front();
-    if (!st->no_trunk_fit && !same_start && !g.quiet) {
+    // The body, its trunk fitted to the first cloud at the start pose unless asked not to
+    // (tracking::sequence_body; the fit needs the cloud of the subject file's first frame).
+    tracking::SequenceBody body = tracking::sequence_body(truth, clouds, !st->no_trunk_fit);
+    if (!st->no_trunk_fit && !body.first_frame_matches && !g.quiet) {
       std::cerr << "jointlimits: warning: the first cloud (frame " << clouds.front().frame << ") is not the subject file's first frame ("
                 << truth.frames.front() << "): the trunk is not fitted\n";
     }
-    if (!st->no_trunk_fit && same_start) {
-      trunk = tracking::fit_trunk(soft, truth.poses.front(), clouds.front().points);
-      soft = trunk->body;
-    }
-    const tracking::Tracker tracker(std::move(soft), model, params);
+    const std::optional<tracking::TrunkFit>& trunk = body.trunk;
+    const tracking::Tracker tracker(std::move(body.body), model, params);
     bool scored = clouds.size() == truth.frames.size();
     for (std::size_t k = 0; scored && k < clouds.size(); ++k) scored = clouds[k].frame == truth.frames[k];
     if (!scored && !g.quiet) {

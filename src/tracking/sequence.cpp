@@ -170,6 +170,18 @@ SequenceTruth truth_from_json(const std::string& text, const std::string& source
 
 SequenceTruth read_truth(const std::string& path) { return truth_from_json(io::read_file(path), path); }
 
+SequenceBody sequence_body(const SequenceTruth& truth, const std::vector<io::CloudFrame>& clouds, bool fit) {
+  if (truth.poses.empty() || truth.frames.empty() || clouds.empty()) throw InvalidInputError("sequence body: no frame");
+  SoftBodyParams params;
+  params.attachment = Attachment::kNearestSegment;
+  SequenceBody out{upper_body_soft_body(truth.dimensions, {}, params), std::nullopt, clouds.front().frame == truth.frames.front()};
+  if (fit && out.first_frame_matches) {
+    out.trunk = fit_trunk(out.body, truth.poses.front(), clouds.front().points);
+    out.body = out.trunk->body;
+  }
+  return out;
+}
+
 TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& start, const std::vector<io::CloudFrame>& clouds,
                         const SequenceTruth* truth, Prediction prediction) {
   if (truth != nullptr && truth->frames.size() != clouds.size()) {

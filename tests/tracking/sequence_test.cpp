@@ -43,6 +43,34 @@ jt::SequenceTruth small_truth() {
   return t;
 }
 
+// sequence_body: the trunk is fitted only to a cloud of the truth's first frame, and only when
+// asked; the rest of the body is the default either way.
+TEST(TrackingSequenceBody, FitsTheTrunkToTheTruthsFirstFrameOnly) {
+  const jt::SequenceTruth t = small_truth();
+  jt::SoftBodyParams nearest;
+  nearest.attachment = jt::Attachment::kNearestSegment;
+  const jt::SoftBody plain = jt::upper_body_soft_body(t.dimensions, {}, nearest);
+  std::vector<jl::io::CloudFrame> clouds{{t.frames[0], 0.0, jt::skin_points(plain, t.poses[0], 2000, 3)}};
+  const jt::SequenceBody fitted = jt::sequence_body(t, clouds, true);
+  EXPECT_TRUE(fitted.first_frame_matches);
+  ASSERT_TRUE(fitted.trunk.has_value());
+  EXPECT_GT(fitted.trunk->points, 0);
+  EXPECT_EQ(fitted.body.metaballs().size(), plain.metaballs().size());
+  const jt::SequenceBody unfitted = jt::sequence_body(t, clouds, false);
+  EXPECT_FALSE(unfitted.trunk.has_value());
+  clouds[0].frame = t.frames[0] + 1;  // not the truth's first frame
+  const jt::SequenceBody other = jt::sequence_body(t, clouds, true);
+  EXPECT_FALSE(other.first_frame_matches);
+  EXPECT_FALSE(other.trunk.has_value());
+  for (const jt::SequenceBody* b : {&unfitted, &other}) {
+    for (std::size_t i = 0; i < plain.metaballs().size(); ++i) {
+      EXPECT_EQ(b->body.metaballs()[i].centre, plain.metaballs()[i].centre);
+      EXPECT_EQ(b->body.metaballs()[i].semi_axes, plain.metaballs()[i].semi_axes);
+    }
+  }
+  EXPECT_THROW((void)jt::sequence_body(t, {}, true), jl::InvalidInputError);
+}
+
 TEST(TrackingSubjectFile, RoundTripsEveryPoseAndJoint) {
   const jt::SequenceTruth t = small_truth();
   const jt::SequenceTruth r = jt::truth_from_json(jt::truth_to_json(t), "mem");

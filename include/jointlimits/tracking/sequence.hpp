@@ -15,6 +15,7 @@
 #include "jointlimits/io/point_cloud.hpp"
 #include "jointlimits/io/skeleton.hpp"
 #include "jointlimits/kinematics/body.hpp"
+#include "jointlimits/tracking/shape_fit.hpp"
 #include "jointlimits/tracking/subject.hpp"
 #include "jointlimits/tracking/tracker.hpp"
 
@@ -90,6 +91,18 @@ enum class Prediction {
   kPrevious,          ///< frame k starts at frame k − 1's result
   kConstantVelocity,  ///< at retract(θ_{k−1}, difference(θ_{k−2}, θ_{k−1})): the last step repeated
 };
+
+/// The tracker's body for a sequence, as `jointlimits track` builds it (docs/tracking.md): the
+/// upper body of the truth's dimensions, each point explained by its nearest segment
+/// (Attachment::kNearestSegment), with its trunk fitted (fit_trunk) to the first cloud at the
+/// truth's first pose when `fit` is set and that cloud is the truth's first frame.
+struct SequenceBody {
+  SoftBody body;
+  std::optional<TrunkFit> trunk;     ///< the trunk's fit, when it was done
+  bool first_frame_matches = false;  ///< the first cloud's frame number is the truth's first
+};
+/// @throws InvalidInputError if `truth` or `clouds` has no frame, or as fit_trunk.
+[[nodiscard]] SequenceBody sequence_body(const SequenceTruth& truth, const std::vector<io::CloudFrame>& clouds, bool fit);
 
 /// Tracks `clouds` in order: frame k starts from the prediction, frame 0 from `start`.
 /// With `truth` (same frame count), scores every frame.
