@@ -13,6 +13,7 @@
 #include "jointlimits/capture/skeleton_arm.hpp"
 #include "jointlimits/io/bvh.hpp"
 #include "jointlimits/testing/data.hpp"
+#include "support/bandai_bvh.hpp"
 
 namespace jl = jointlimits;
 
@@ -20,32 +21,15 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-// A Bandai-Namco-like upper body (Y up, facing +z, the subject's right at −x, bones along ±x at
-// rest, centimetres). The right elbow joint turns by Ry(flexion) · Rx(twist): flexion about the
-// hinge, then the forearm's own twist about its bone, coupled to the flexion (twist = 0.6 ·
-// flexion − 20°, as when a forearm pronates while it flexes). The rotation's principal axis is
+// A Bandai-Namco-like upper body without legs (support/bandai_bvh.hpp), its forearms' channels
+// "Yrotation Xrotation Zrotation". The right elbow joint turns by Ry(flexion) · Rx(twist):
+// flexion about the hinge, then the forearm's own twist about its bone, coupled to the flexion
+// (twist = 0.6 · flexion − 20°, as when a forearm pronates while it flexes). The rotation's principal axis is
 // then tilted away from the hinge by about 30°; the forearm still sweeps the hinge's plane.
 std::string twisting_elbow_bvh(const std::vector<double>& flexion_deg) {
   std::ostringstream h;
-  h << "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
-       "  JOINT Spine\n  {\n    OFFSET 0 10 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n"
-       "    JOINT Chest\n    {\n      OFFSET 0 20 0\n      CHANNELS 3 Zrotation Xrotation Yrotation\n"
-       "      JOINT Neck\n      {\n        OFFSET 0 20 -2\n        CHANNELS 3 Zrotation Xrotation Yrotation\n"
-       "        JOINT Head\n        {\n          OFFSET 0 10 1\n          CHANNELS 3 Zrotation Xrotation Yrotation\n"
-       "          End Site\n          {\n            OFFSET 0 15 0\n          }\n        }\n      }\n";
-  for (const auto& [side, s] : {std::pair<const char*, int>{"L", 1}, {"R", -1}}) {
-    h << "      JOINT Shoulder_" << side << "\n      {\n        OFFSET " << 3 * s << " 17 -2\n"
-      << "        CHANNELS 3 Zrotation Xrotation Yrotation\n"
-      << "        JOINT UpperArm_" << side << "\n        {\n          OFFSET " << 15 * s << " 0 0\n"
-      << "          CHANNELS 3 Zrotation Xrotation Yrotation\n"
-      << "          JOINT LowerArm_" << side << "\n          {\n            OFFSET " << 28 * s << " 0 0\n"
-      << "            CHANNELS 3 Yrotation Xrotation Zrotation\n"
-      << "            JOINT Hand_" << side << "\n            {\n              OFFSET " << 25 * s << " 0 0\n"
-      << "              CHANNELS 3 Zrotation Xrotation Yrotation\n"
-      << "              End Site\n              {\n                OFFSET " << 15 * s << " 0 0\n              }\n"
-      << "            }\n          }\n        }\n      }\n";
-  }
-  h << "    }\n  }\n}\nMOTION\nFrames: " << flexion_deg.size() << "\nFrame Time: 0.0333333333333\n";
+  h << jointlimits::test_support::bandai_hierarchy("Yrotation Xrotation Zrotation", false);
+  h << "MOTION\nFrames: " << flexion_deg.size() << "\nFrame Time: 0.0333333333333\n";
   h << std::fixed << std::setprecision(6);
   for (std::size_t f = 0; f < flexion_deg.size(); ++f) {
     const double flex = flexion_deg[f], twist = 0.6 * flex - 20.0;

@@ -22,6 +22,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/cli_support.hpp"
+#include "support/bandai_bvh.hpp"
 #include "jointlimits/io/bvh.hpp"
 #include "jointlimits/io/point_cloud.hpp"
 
@@ -40,38 +41,14 @@ const std::vector<std::string> kMargins{"right_shoulder.margin", "right_elbow.ma
 const std::vector<std::string> kTrailing{"right_elbow.error_mm", "right_wrist.error_mm", "left_elbow.error_mm",
                                          "left_wrist.error_mm",  "max_error_mm",         "failure"};
 
-// A Bandai-Namco-like skeleton (Y up, facing +z, the subject's right at −x), offsets in cm;
-// every joint "Zrotation Xrotation Yrotation", the root also "X/Y/Zposition". Per frame f
+// A Bandai-Namco-like skeleton (support/bandai_bvh.hpp), with legs, every joint "Zrotation
+// Xrotation Yrotation", the root also "X/Y/Zposition". Per frame f
 // (30 fps), the upper arms are lowered from the T-pose by 45°–65° about z and the elbows bent
 // by 25°–70° about the forearm's y (forwards), slowly (a 2 s period).
 std::string bandai_bvh(int frames) {
   std::ostringstream h;
-  h << "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
-       "  JOINT Spine\n  {\n    OFFSET 0 10 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n"
-       "    JOINT Chest\n    {\n      OFFSET 0 20 0\n      CHANNELS 3 Zrotation Xrotation Yrotation\n"
-       "      JOINT Neck\n      {\n        OFFSET 0 20 -2\n        CHANNELS 3 Zrotation Xrotation Yrotation\n"
-       "        JOINT Head\n        {\n          OFFSET 0 10 1\n          CHANNELS 3 Zrotation Xrotation Yrotation\n"
-       "          End Site\n          {\n            OFFSET 0 15 0\n          }\n        }\n      }\n";
-  for (const auto& [side, s] : {std::pair<const char*, int>{"L", 1}, {"R", -1}}) {
-    h << "      JOINT Shoulder_" << side << "\n      {\n        OFFSET " << 3 * s << " 17 -2\n"
-      << "        CHANNELS 3 Zrotation Xrotation Yrotation\n"
-      << "        JOINT UpperArm_" << side << "\n        {\n          OFFSET " << 15 * s << " 0 0\n"
-      << "          CHANNELS 3 Zrotation Xrotation Yrotation\n"
-      << "          JOINT LowerArm_" << side << "\n          {\n            OFFSET " << 28 * s << " 0 0\n"
-      << "            CHANNELS 3 Zrotation Xrotation Yrotation\n"
-      << "            JOINT Hand_" << side << "\n            {\n              OFFSET " << 25 * s << " 0 0\n"
-      << "              CHANNELS 3 Zrotation Xrotation Yrotation\n"
-      << "              End Site\n              {\n                OFFSET " << 15 * s << " 0 0\n              }\n"
-      << "            }\n          }\n        }\n      }\n";
-  }
-  h << "    }\n  }\n";
-  for (const auto& [side, s] : {std::pair<const char*, int>{"L", 1}, {"R", -1}}) {
-    h << "  JOINT UpperLeg_" << side << "\n  {\n    OFFSET " << 9 * s << " -5 0\n    CHANNELS 3 Zrotation Xrotation Yrotation\n"
-      << "    JOINT LowerLeg_" << side << "\n    {\n      OFFSET 0 -42 0\n      CHANNELS 3 Zrotation Xrotation Yrotation\n"
-      << "      JOINT Foot_" << side << "\n      {\n        OFFSET 0 -40 0\n        CHANNELS 3 Zrotation Xrotation Yrotation\n"
-      << "        End Site\n        {\n          OFFSET 0 -6 12\n        }\n      }\n    }\n  }\n";
-  }
-  h << "}\nMOTION\nFrames: " << frames << "\nFrame Time: 0.0333333333333\n";
+  h << jointlimits::test_support::bandai_hierarchy("Zrotation Xrotation Yrotation", true);
+  h << "MOTION\nFrames: " << frames << "\nFrame Time: 0.0333333333333\n";
   h << std::fixed << std::setprecision(4);
   for (int f = 0; f < frames; ++f) {
     const double phase = 2.0 * std::numbers::pi * (f / 30.0) / 2.0;
