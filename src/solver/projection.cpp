@@ -306,7 +306,32 @@ struct Projector::Impl {
   struct Refinement {
     Outcome outcome = Outcome::kIterationLimit;
     int iterations = 0;
+    bool valid = false;        // the refined poses are valid
+    bool pulled_back = false;  // the last iterate was invalid and pull_back made it valid
   };
+
+  // An invalid iterate just outside the boundary (a step that slid along it ends outside by its
+  // curvature) moved back inside by the limit levels alone: each violated row is pushed to the
+  // inequality target, in the null space of the levels above it, with the smallest change. Up to
+  // kPullBacks linearised corrections, each kept only if every joint stays inside the support.
+  // True when the poses end valid; otherwise they are left as they were.
+  bool pull_back(std::vector<JointPose>& poses, std::vector<Task>& levels) const {
+    constexpr int kPullBacks = 2;
+    const int n = tasks.dof();
+    std::vector<JointPose> trial = poses;
+    for (int k = 0; k < kPullBacks; ++k) {
+      tasks.linearise(trial, levels);
+      levels.resize(static_cast<std::size_t>(tasks.levels()));
+      const StepResult step = solver::priority_step(levels, n, params.solver);
+      if (step.delta.size() != n || !step.delta.allFinite() || step.delta.norm() > params.solver.max_step) return false;
+      tasks.apply(trial, step.delta);
+      if (tasks.valid(trial)) {
+        poses.swap(trial);
+        return true;
+      }
+    }
+    return false;
+  }
   Refinement refine(std::vector<JointPose>& poses, std::span<const JointPose> input) const {
     constexpr int kHalvings = 12;
     constexpr double kAlive = 0.6;
@@ -330,7 +355,10 @@ struct Projector::Impl {
       for (std::size_t j = 0; j < joints; ++j) {
         const double g = tasks.margin(p, j);
         const double iso = tasks.limit(j).iso();
-        if (g + iso < kAlive * iso) return std::numeric_limits<double>::infinity();
+        if (g + iso < kAlive * iso) {
+          valid = false;  // F < kAlive · iso < iso
+          return std::numeric_limits<double>::infinity();
+        }
         if (g < 0.0) {
           valid = false;
           violation += -g / std::max(slope[j], 1e-9);
@@ -345,6 +373,7 @@ struct Projector::Impl {
     double best_valid_distance = distance_to_input(poses);
     bool valid = true;
     double current = merit(poses, valid);
+    bool best_is_valid = valid;
     double scale = 1.0;
     for (int it = 0; it < sp.max_iterations; ++it) {
       linearise(poses, input, levels);
@@ -394,9 +423,10 @@ struct Projector::Impl {
       ++out.iterations;
       if (valid) {
         const double d = distance_to_input(poses);
-        if (d < best_valid_distance) {
+        if (d < best_valid_distance || !best_is_valid) {
           best_valid_distance = d;
           best_valid = poses;
+          best_is_valid = true;
         }
       }
       if (progress < params.min_progress) {
@@ -404,7 +434,9 @@ struct Projector::Impl {
         break;
       }
     }
-    if (!tasks.valid(poses)) {
+    out.valid = valid;  // of the last accepted iterate (merit's margins: the rule of tasks.valid)
+    if (!out.valid) out.valid = out.pulled_back = pull_back(poses, levels);
+    if (!out.valid) {
       // Back to the valid set: the valid point nearest to the last iterate on the geodesic from
       // the best valid one (every joint moving together).
       // Bisection to 1e-6 rad of the geodesic's length (at most 30 halvings).
@@ -424,7 +456,11 @@ struct Projector::Impl {
         (tasks.valid(at) ? lo : hi) = mid;
       }
       for (std::size_t j = 0; j < joints; ++j) poses[j] = path[j].at(lo);
-      if (!tasks.valid(poses)) poses = best_valid;
+      out.valid = tasks.valid(poses);
+      if (!out.valid) {
+        poses = best_valid;
+        out.valid = best_is_valid;
+      }
     }
     return out;
   }
@@ -482,12 +518,13 @@ FrameProjection Projector::project(std::span<const JointPose> poses) const {
     const Impl::Refinement r = m.refine(refined, input);
     out.outcome = r.outcome;
     out.iterations = r.iterations;
-    if (tasks.valid(refined) && (!seed_valid || total(refined) <= total(seed))) {
+    out.pulled_back = r.pulled_back;
+    if (r.valid && (!seed_valid || total(refined) <= total(seed))) {
       result = std::move(refined);
       out.refined = true;
     }
   }
-  out.made_valid = tasks.valid(result);
+  out.made_valid = out.refined || seed_valid;
   if (!out.made_valid) result = input;
   for (std::size_t j = 0; j < result.size(); ++j) out.moved[j] = distance(input[j], result[j]);
   out.poses = std::move(result);

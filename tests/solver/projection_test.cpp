@@ -189,6 +189,38 @@ TEST(Projection, RefinementLandsCloserThanTheSeedAndOnTheBoundary) {
   EXPECT_GT(kept, n / 2);
 }
 
+// A refinement whose last iterate ends just outside the curved boundary is pulled back by the
+// limit levels alone: it happens often far from the valid set, and such results are valid and
+// never farther than the seed, and nearer than the seeds in sum.
+TEST(Projection, AnInvalidLastIterateIsPulledBackInside) {
+  jl::solver::ProjectionParams seed_only;
+  seed_only.refine = false;
+  const jl::solver::Projector refined(arm_model(), kArm), seeds(arm_model(), kArm, seed_only);
+  std::mt19937_64 rng(29);
+  int pulled = 0, n = 0;
+  double sum_pulled = 0.0, sum_seed = 0.0;
+  for (int i = 0; i < 400; ++i) {
+    const auto p = random_arm(rng);
+    const auto a = refined.project(p);
+    if (a.was_valid) continue;
+    ++n;
+    if (!a.pulled_back) continue;
+    ++pulled;
+    const auto b = seeds.project(p);
+    ASSERT_TRUE(a.made_valid && b.made_valid) << i;
+    EXPECT_TRUE(jl::solver::LimitTasks(arm_model(), kArm).valid(a.poses)) << i;
+    const double ma = a.moved[0] + a.moved[1], mb = b.moved[0] + b.moved[1];
+    EXPECT_LE(ma, mb + 1e-12) << i;
+    if (a.refined) {
+      sum_pulled += ma;
+      sum_seed += mb;
+    }
+  }
+  std::printf("[ %d of %d projections pulled back; their moves %.4f rad against the seeds' %.4f ]\n", pulled, n, sum_pulled, sum_seed);
+  EXPECT_GT(pulled, n / 10);
+  EXPECT_LT(sum_pulled, sum_seed);
+}
+
 // Against NLopt's SLSQP on the same problem: minimise |δ|² + |a − a₀|² over the shoulder
 // q = q₀ ⊗ exp(δ) and the elbow angles a, subject to the shoulder's limit, the elbow's own and
 // its conditioned limit (each F − iso ≥ the projection's target), started from the same seed.

@@ -20,9 +20,11 @@
 ///    pose (ball joints: log(q_in⁻¹ q), with the right Jacobian inverse; angles: their
 ///    difference). A step is kept only if every joint stays inside its support and a merit
 ///    (distance + violation in radians) falls, else it is halved; it stops when an iteration
-///    gains less than `min_progress`. An invalid last iterate is bisected back to the best valid
-///    one. This slides the seed along the boundary to a locally nearest valid pose
-///    (docs/solver.md).
+///    gains less than `min_progress`. An invalid last iterate (a slide along the curved
+///    boundary ends just outside it) is pulled back by up to two steps of the limit levels alone
+///    (each violated row pushed to the target with the smallest change); if that fails, it is
+///    bisected back towards the best valid iterate. This slides the seed along the boundary to a
+///    locally nearest valid pose (docs/solver.md).
 /// 4. **The result** is the refined pose when it is valid and not farther than the seed (summed
 ///    displacement), else the seed. A frame no candidate can make valid (no seed found) comes
 ///    back unchanged with made_valid = false.
@@ -75,6 +77,7 @@ struct FrameProjection {
   bool made_valid = false;  ///< the output is valid (true when was_valid)
   bool seeded = false;      ///< some joint needed a seed
   bool refined = false;     ///< the solver's result was kept (else the seed, when seeded)
+  bool pulled_back = false; ///< the solver's last iterate was invalid and was pulled back inside
   Outcome outcome = Outcome::kConverged;  ///< of the solver (kConverged when not run)
   int iterations = 0;
 };
