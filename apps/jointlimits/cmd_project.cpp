@@ -42,6 +42,7 @@ void register_project(CLI::App& app, GlobalOptions& g) {
     int seeds = 4;
     int iterations = 30;
     double min_progress = solver::ProjectionParams{}.min_progress;
+    int halvings = solver::ProjectionParams{}.max_halvings;
     InputFlags input_flags;
   };
   auto st = std::make_shared<State>();
@@ -59,6 +60,9 @@ void register_project(CLI::App& app, GlobalOptions& g) {
   cmd->add_option("--min-progress", st->min_progress, "stop refining a frame when an iteration gains less than this (radians)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
+  cmd->add_option("--max-halvings", st->halvings, "line-search halvings of a step before the refinement of a frame ends")
+      ->check(CLI::Range(0, 30))
+      ->capture_default_str();
   st->input_flags.add_to(*cmd);
   cmd->callback([st, &g]() {
     if (st->output == "-" && st->moved.empty()) {
@@ -75,6 +79,7 @@ void register_project(CLI::App& app, GlobalOptions& g) {
     params.seed_candidates = st->seeds;
     params.solver.max_iterations = st->iterations;
     params.min_progress = st->min_progress;
+    params.max_halvings = st->halvings;
     params.refine = !st->no_refine;
     params.rule = st->simple ? solver::StepRule::kSimple : solver::StepRule::kPriority;
     const auto t0 = std::chrono::steady_clock::now();

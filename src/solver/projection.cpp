@@ -300,7 +300,7 @@ struct Projector::Impl {
   // support, gradient alive) and (b) it lowers the merit
   //     M = |distance to the input| + kPenalty · Σ_j max(0, iso − F_j) / |∇F_j|,
   // the violation converted to radians by the current gradient norms; otherwise it is halved
-  // (up to kHalvings times, starting from the last accepted scale, doubled). The best valid
+  // (up to max_halvings times, starting from the last accepted scale, doubled). The best valid
   // iterate is remembered; if the last iterate is not valid, the valid point nearest to it on
   // the geodesic from that best valid iterate is found by bisection.
   struct Refinement {
@@ -333,7 +333,6 @@ struct Projector::Impl {
     return false;
   }
   Refinement refine(std::vector<JointPose>& poses, std::span<const JointPose> input) const {
-    constexpr int kHalvings = 12;
     constexpr double kAlive = 0.6;
     constexpr double kPenalty = 2.0;
     const SolverParams& sp = params.solver;
@@ -401,7 +400,7 @@ struct Projector::Impl {
       bool taken = false;
       delta *= scale;
       double progress = 0.0;
-      for (int h = 0; h <= kHalvings; ++h, delta *= 0.5, scale *= 0.5) {
+      for (int h = 0; h <= params.max_halvings; ++h, delta *= 0.5, scale *= 0.5) {
         trial = poses;
         tasks.apply(trial, delta);
         bool trial_valid = false;
@@ -470,6 +469,7 @@ Projector::Projector(const limits::JointLimitModel& model, std::vector<std::stri
   if (params.seed_candidates < 1) throw InvalidInputError("projection: seed candidates must be ≥ 1");
   if (params.bisection_steps < 1) throw InvalidInputError("projection: bisection steps must be ≥ 1");
   if (!(params.min_progress >= 0.0)) throw InvalidInputError("projection: the minimum progress must be ≥ 0");
+  if (params.max_halvings < 0) throw InvalidInputError("projection: the line search's halvings must be ≥ 0");
   impl_ = std::make_unique<Impl>(model, std::move(joints), params);
 }
 Projector::~Projector() = default;

@@ -466,14 +466,15 @@ bool compress_by_gram(const Task& t, Task& c, double& tail2) {
 
 Compressed compress(const std::vector<const Task*>& levels, int n) {
   Compressed out;
-  out.storage.reserve(levels.size());
+  const auto tall = [n](const Task* t) { return t->kind == TaskKind::kEquality && t->jacobian.rows() > n && n > 0; };
+  if (std::any_of(levels.begin(), levels.end(), tall)) out.storage.reserve(levels.size());
   out.levels = levels;
   out.tail2.assign(levels.size(), 0.0);
   out.rows.reserve(levels.size());
   for (std::size_t i = 0; i < levels.size(); ++i) {
     const Task& t = *levels[i];
     out.rows.push_back(static_cast<int>(t.jacobian.rows()));
-    if (t.kind != TaskKind::kEquality || t.jacobian.rows() <= n || n == 0) continue;
+    if (!tall(&t)) continue;
     Task& c = out.storage.emplace_back();
     c.name = t.name;
     c.kind = TaskKind::kEquality;
@@ -633,17 +634,19 @@ PriorityPass<Max> priority_pass(const Compressed& c, int n, const SolverParams& 
 /// The StepResult of the pass clamped_step returned: σ_min of a level solved by
 /// cholesky_lowest (the square root of its Gram matrix's smallest eigenvalue) and the projector.
 template <int Max>
-StepResult finish(PriorityPass<Max>&& pass) {
+StepResult finish(PriorityPass<Max>&& pass, bool diagnostics) {
   if (pass.levels.empty()) return {};
-  if (pass.gram_level >= 0) {
-    typename Dense<Max>::Vec l;
-    if (!symmetric_eigen<typename Dense<Max>::Mat>(pass.gram, l, nullptr)) return {};
-    pass.levels[static_cast<std::size_t>(pass.gram_level)].sigma_min = std::sqrt(std::max(0.0, l(0)));
-  }
   StepResult out;
+  if (diagnostics) {
+    if (pass.gram_level >= 0) {
+      typename Dense<Max>::Vec l;
+      if (!symmetric_eigen<typename Dense<Max>::Mat>(pass.gram, l, nullptr)) return {};
+      pass.levels[static_cast<std::size_t>(pass.gram_level)].sigma_min = std::sqrt(std::max(0.0, l(0)));
+    }
+    out.projector = projector_of(pass.basis);
+  }
   out.delta = pass.delta;
   out.levels = std::move(pass.levels);
-  out.projector = projector_of(pass.basis);
   return checked(std::move(out));
 }
 
@@ -745,7 +748,8 @@ StepResult priority_checked(const std::vector<const Task*>& levels, int n, const
   if (levels.empty()) return {VectorXd::Zero(n), {}, MatrixXd::Identity(n, n)};
   const Compressed c = compress(levels, n);
   return with_capacity(c.levels, n, false, [&](auto max) {
-    return finish(clamped_step(c.levels, p, [&](const Clamped& cl) { return priority_pass<decltype(max)::value>(c, n, p, cl); }));
+    return finish(clamped_step(c.levels, p, [&](const Clamped& cl) { return priority_pass<decltype(max)::value>(c, n, p, cl); }),
+                  p.diagnostics);
   });
 }
 

@@ -347,6 +347,40 @@ TEST(Projection, BadInputIsReportedNotAborted) {
   EXPECT_THROW(jl::solver::Projector(arm_model(), kArm, no_progress), jl::InvalidInputError);
   no_progress.min_progress = std::nan("");
   EXPECT_THROW(jl::solver::Projector(arm_model(), kArm, no_progress), jl::InvalidInputError);
+  jl::solver::ProjectionParams no_halvings;
+  no_halvings.max_halvings = -1;
+  EXPECT_THROW(jl::solver::Projector(arm_model(), kArm, no_halvings), jl::InvalidInputError);
+}
+
+// The line search's budget trades iterations for distance: with fewer halvings the refinement
+// stops sooner (fewer iterations in sum) and its results are valid, never farther than the
+// seed, and no nearer in sum than with the default budget.
+TEST(Projection, FewerLineSearchHalvingsStopSoonerAndStayValid) {
+  jl::solver::ProjectionParams few;
+  few.max_halvings = 2;
+  const jl::solver::Projector base(arm_model(), kArm), quick(arm_model(), kArm, few);
+  jl::solver::ProjectionParams seed_only;
+  seed_only.refine = false;
+  const jl::solver::Projector seeds(arm_model(), kArm, seed_only);
+  std::mt19937_64 rng(31);
+  int iterations_base = 0, iterations_quick = 0;
+  double moved_base = 0.0, moved_quick = 0.0;
+  for (int i = 0; i < 200; ++i) {
+    const auto p = random_arm(rng);
+    const auto a = base.project(p);
+    if (a.was_valid) continue;
+    const auto b = quick.project(p);
+    const auto s = seeds.project(p);
+    ASSERT_TRUE(a.made_valid && b.made_valid) << i;
+    EXPECT_TRUE(base.tasks().valid(b.poses)) << i;
+    EXPECT_LE(b.moved[0] + b.moved[1], s.moved[0] + s.moved[1] + 1e-12) << i;
+    iterations_base += a.iterations;
+    iterations_quick += b.iterations;
+    moved_base += a.moved[0] + a.moved[1];
+    moved_quick += b.moved[0] + b.moved[1];
+  }
+  EXPECT_LT(iterations_quick, iterations_base);
+  EXPECT_LE(moved_base, moved_quick);
 }
 
 TEST(Projection, ALargerMinimumProgressStopsSoonerAndStaysValid) {

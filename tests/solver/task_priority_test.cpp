@@ -118,6 +118,34 @@ TEST(TaskPriorityProjector, IsASymmetricIdempotentNullSpaceProjectorOnRandomProb
   EXPECT_GE(with_active_rows, 10);  // the inequality level is exercised, not always skipped
 }
 
+// Without diagnostics the step is the same bit for bit; only the projector (empty) and the
+// σ_min of a Cholesky-solved lowest level (0) are left out.
+TEST(TaskPriorityProjector, DiagnosticsOffGivesTheSameStep) {
+  js::SolverParams with, without;
+  without.diagnostics = false;
+  const int n = 6;
+  for (std::uint64_t seed = 1; seed <= 10; ++seed) {
+    std::mt19937_64 rng(seed);
+    std::vector<js::Task> levels;
+    levels.push_back(inequality(random_matrix(rng, 2, n), (VectorXd(2) << -0.3, 0.2).finished(), "limits"));
+    levels.push_back(equality(random_matrix(rng, 40, n), random_vector(rng, 40), "data"));
+    const js::StepResult a = js::priority_step(levels, n, with);
+    const js::StepResult b = js::priority_step(levels, n, without);
+    ASSERT_EQ(a.delta.size(), n);
+    EXPECT_EQ(a.delta, b.delta) << "seed " << seed;
+    EXPECT_EQ(a.projector.rows(), n);
+    EXPECT_EQ(b.projector.size(), 0);
+    ASSERT_EQ(a.levels.size(), b.levels.size());
+    for (std::size_t i = 0; i < a.levels.size(); ++i) {
+      EXPECT_EQ(a.levels[i].active_rows, b.levels[i].active_rows);
+      EXPECT_EQ(a.levels[i].rank, b.levels[i].rank);
+      EXPECT_EQ(a.levels[i].residual, b.levels[i].residual);
+    }
+    EXPECT_GT(a.levels.back().sigma_min, 0.0) << "seed " << seed;  // the data level: solved by Cholesky
+    EXPECT_EQ(b.levels.back().sigma_min, 0.0) << "seed " << seed;
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // 2. Priority
 

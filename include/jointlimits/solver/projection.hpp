@@ -56,6 +56,10 @@ struct ProjectionParams {
   /// The refinement stops after an iteration that lowers its merit (radians, docs/solver.md) by
   /// less than this.
   double min_progress = 1e-4;
+  /// The line search halves a step that does not lower the merit up to this many times, then
+  /// ends the refinement (6: down to 1/64 of the step it started from; docs/solver.md has the
+  /// trade-off measured).
+  int max_halvings = 6;
   StepRule rule = StepRule::kPriority;
 
   [[nodiscard]] static SolverParams default_solver() {
@@ -66,6 +70,7 @@ struct ProjectionParams {
     p.step_tolerance = 1e-6;
     p.task_tolerance = 1e-6;
     p.min_damping = 1e-6;
+    p.diagnostics = false;  // the refinement reads Δθ only
     return p;
   }
 };
@@ -87,7 +92,8 @@ struct FrameProjection {
 class Projector {
  public:
   /// @throws InvalidInputError if a joint is not in the model, is repeated, or joints is empty,
-  ///         or a parameter is out of range (seed_candidates < 1, bisection_steps < 1).
+  ///         or a parameter is out of range (seed_candidates < 1, bisection_steps < 1,
+  ///         min_progress < 0, max_halvings < 0).
   Projector(const limits::JointLimitModel& model, std::vector<std::string> joints, ProjectionParams params = {});
   ~Projector();
   Projector(Projector&&) noexcept;

@@ -68,6 +68,11 @@ struct SolverParams {
   int max_iterations = 50;
   double step_tolerance = 1e-7;     ///< converged when |Δθ|₂ below this …
   double task_tolerance = 1e-6;     ///< … and every required task is met within this
+  /// priority_step's diagnostics: the projector P and the σ_min of a lowest level solved by
+  /// Cholesky (an eigenvalue solve). false leaves StepResult::projector empty (0 × 0) and that
+  /// σ_min 0; Δθ and every other report are the same. About 7 % of a projection's instructions
+  /// (docs/solver.md).
+  bool diagnostics = true;
 };
 
 /// What one level did in one step.
@@ -84,7 +89,7 @@ struct LevelReport {
 struct StepResult {
   Eigen::VectorXd delta;  ///< Δθ over all levels (n); before the max_step cap
   std::vector<LevelReport> levels;
-  Eigen::MatrixXd projector;  ///< P after the last level (n × n)
+  Eigen::MatrixXd projector;  ///< P after the last level (n × n); empty when !SolverParams::diagnostics
 };
 
 /// One step of the recursive task-priority scheme over `levels` (highest priority first).
