@@ -301,8 +301,9 @@ struct Projector::Impl {
   //     M = |distance to the input| + kPenalty · Σ_j max(0, iso − F_j) / |∇F_j|,
   // the violation converted to radians by the current gradient norms; otherwise it is halved
   // (up to max_halvings times, starting from the last accepted scale, doubled). The best valid
-  // iterate is remembered; if the last iterate is not valid, the valid point nearest to it on
-  // the geodesic from that best valid iterate is found by bisection.
+  // iterate is remembered. If the last iterate is not valid, it is pulled back (pull_back);
+  // failing that, the valid point nearest to it on the geodesic from that best valid iterate is
+  // found by bisection.
   struct Refinement {
     Outcome outcome = Outcome::kIterationLimit;
     int iterations = 0;
@@ -313,8 +314,8 @@ struct Projector::Impl {
   // An invalid iterate just outside the boundary (a step that slid along it ends outside by its
   // curvature) moved back inside by the limit levels alone: each violated row is pushed to the
   // inequality target, in the null space of the levels above it, with the smallest change. Up to
-  // kPullBacks linearised corrections, each kept only if every joint stays inside the support.
-  // True when the poses end valid; otherwise they are left as they were.
+  // kPullBacks linearised corrections, none longer than max_step. True when the corrected poses
+  // are valid (they are then in `poses`); otherwise `poses` is left as it was.
   bool pull_back(std::vector<JointPose>& poses, std::vector<Task>& levels) const {
     constexpr int kPullBacks = 2;
     const int n = tasks.dof();

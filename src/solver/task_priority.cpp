@@ -745,7 +745,7 @@ StepResult with_capacity(const std::vector<const Task*>& levels, int n, bool sta
 }
 
 StepResult priority_checked(const std::vector<const Task*>& levels, int n, const SolverParams& p) {
-  if (levels.empty()) return {VectorXd::Zero(n), {}, MatrixXd::Identity(n, n)};
+  if (levels.empty()) return {VectorXd::Zero(n), {}, p.diagnostics ? MatrixXd::Identity(n, n) : MatrixXd()};
   const Compressed c = compress(levels, n);
   return with_capacity(c.levels, n, false, [&](auto max) {
     return finish(clamped_step(c.levels, p, [&](const Clamped& cl) { return priority_pass<decltype(max)::value>(c, n, p, cl); }),

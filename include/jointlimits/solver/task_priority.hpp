@@ -70,7 +70,7 @@ struct SolverParams {
   double task_tolerance = 1e-6;     ///< … and every required task is met within this
   /// priority_step's diagnostics: the projector P and the σ_min of a lowest level solved by
   /// Cholesky (an eigenvalue solve). false leaves StepResult::projector empty (0 × 0) and that
-  /// σ_min 0; Δθ and every other report are the same. About 7 % of a projection's instructions
+  /// σ_min 0; Δθ and every other report are the same. About 4 % of a projection's instructions
   /// (docs/solver.md).
   bool diagnostics = true;
 };
