@@ -94,7 +94,7 @@ void register_project(CLI::App& app, GlobalOptions& g) {
     moved << "frame,was_valid,valid,seeded,refined,outcome,iterations";
     for (const auto& j : p.joints) moved << "," << j << ".moved_deg";
     moved << "\n";
-    std::int64_t evaluated = 0, invalid = 0, made_valid = 0, iterations = 0, converged = 0;
+    std::int64_t evaluated = 0, invalid = 0, made_valid = 0, iterations = 0, converged = 0, pulled_back = 0;
     std::vector<double> sum(p.joints.size(), 0.0), largest(p.joints.size(), 0.0);
     std::vector<std::int64_t> count(p.joints.size(), 0);
     for (std::size_t f = 0; f < p.frames.size(); ++f) {
@@ -110,6 +110,7 @@ void register_project(CLI::App& app, GlobalOptions& g) {
           made_valid += fp.made_valid ? 1 : 0;
           iterations += fp.iterations;
           converged += fp.outcome == solver::Outcome::kConverged ? 1 : 0;
+          pulled_back += fp.pulled_back ? 1 : 0;
         }
       } else {
         moved << ",,,,,";
@@ -148,6 +149,7 @@ void register_project(CLI::App& app, GlobalOptions& g) {
                                   {"made_valid", made_valid},
                                   {"made_valid_fraction", invalid > 0 ? static_cast<double>(made_valid) / static_cast<double>(invalid) : 1.0},
                                   {"solver_converged", converged},
+                                  {"pulled_back", pulled_back},
                                   {"mean_iterations", invalid > 0 ? static_cast<double>(iterations) / static_cast<double>(invalid) : 0.0},
                                   {"seconds", seconds},
                                   {"seconds_per_invalid_frame", per},
