@@ -312,10 +312,13 @@ struct Projector::Impl {
   };
 
   // An invalid iterate just outside the boundary (a step that slid along it ends outside by its
-  // curvature) moved back inside by the limit levels alone: each violated row is pushed to the
-  // inequality target, in the null space of the levels above it, with the smallest change. Up to
-  // kPullBacks linearised corrections, none longer than max_step. True when the corrected poses
-  // are valid (they are then in `poses`); otherwise `poses` is left as it was.
+  // curvature) moved back inside by the limit levels alone: a priority step without the data
+  // level (whatever params.rule; with no data level the two rules differ only in how the limit
+  // levels are stacked), so every row below the inequality target (violated, or valid but
+  // within the target of the boundary) is pushed to it, in the null space of the levels above
+  // it, by the damped least-norm change. Up to kPullBacks linearised corrections, none longer
+  // than max_step. True when the corrected poses are valid (they are then in `poses`);
+  // otherwise `poses` is left as it was.
   bool pull_back(std::vector<JointPose>& poses, std::vector<Task>& levels) const {
     constexpr int kPullBacks = 2;
     const int n = tasks.dof();
@@ -355,8 +358,8 @@ struct Projector::Impl {
       for (std::size_t j = 0; j < joints; ++j) {
         const double g = tasks.margin(p, j);
         const double iso = tasks.limit(j).iso();
-        if (g + iso < kAlive * iso) {
-          valid = false;  // F < kAlive · iso < iso
+        if (!(g + iso >= kAlive * iso)) {
+          valid = false;  // F < kAlive · iso < iso (or not a number)
           return std::numeric_limits<double>::infinity();
         }
         if (g < 0.0) {
@@ -435,7 +438,15 @@ struct Projector::Impl {
       }
     }
     out.valid = valid;  // of the last accepted iterate (merit's margins: the rule of tasks.valid)
-    if (!out.valid) out.valid = out.pulled_back = pull_back(poses, levels);
+    if (!out.valid) {
+      out.valid = out.pulled_back = pull_back(poses, levels);
+      // The pulled-back pose lies next to the last iterate, which can be farther from the input
+      // than the best valid iterate met on the way.
+      if (out.pulled_back && best_is_valid && distance_to_input(poses) > best_valid_distance) {
+        poses = best_valid;
+        out.pulled_back = false;
+      }
+    }
     if (!out.valid) {
       // Back to the valid set: the valid point nearest to the last iterate on the geodesic from
       // the best valid one (every joint moving together).
@@ -470,7 +481,9 @@ Projector::Projector(const limits::JointLimitModel& model, std::vector<std::stri
   if (params.seed_candidates < 1) throw InvalidInputError("projection: seed candidates must be ≥ 1");
   if (params.bisection_steps < 1) throw InvalidInputError("projection: bisection steps must be ≥ 1");
   if (!(params.min_progress >= 0.0)) throw InvalidInputError("projection: the minimum progress must be ≥ 0");
-  if (params.max_halvings < 0) throw InvalidInputError("projection: the line search's halvings must be ≥ 0");
+  if (params.max_halvings < 0 || params.max_halvings > 60) {
+    throw InvalidInputError("projection: the line search's halvings must be in [0, 60]");
+  }
   impl_ = std::make_unique<Impl>(model, std::move(joints), params);
 }
 Projector::~Projector() = default;
@@ -519,10 +532,10 @@ FrameProjection Projector::project(std::span<const JointPose> poses) const {
     const Impl::Refinement r = m.refine(refined, input);
     out.outcome = r.outcome;
     out.iterations = r.iterations;
-    out.pulled_back = r.pulled_back;
     if (r.valid && (!seed_valid || total(refined) <= total(seed))) {
       result = std::move(refined);
       out.refined = true;
+      out.pulled_back = r.pulled_back;
     }
   }
   out.made_valid = out.refined || seed_valid;

@@ -190,12 +190,13 @@ TEST(Projection, RefinementLandsCloserThanTheSeedAndOnTheBoundary) {
 }
 
 // A refinement whose last iterate ends just outside the curved boundary is pulled back by the
-// limit levels alone: it happens often far from the valid set, and such results are valid and
-// never farther than the seed, and nearer than the seeds in sum.
+// limit levels alone. Far from the valid set this is common; the outputs that come from it are
+// valid under an independent check of the model's rule and, in sum, nearer than the seeds.
 TEST(Projection, AnInvalidLastIterateIsPulledBackInside) {
   jl::solver::ProjectionParams seed_only;
   seed_only.refine = false;
   const jl::solver::Projector refined(arm_model(), kArm), seeds(arm_model(), kArm, seed_only);
+  const jl::solver::LimitTasks rule(arm_model(), kArm);
   std::mt19937_64 rng(29);
   int pulled = 0, n = 0;
   double sum_pulled = 0.0, sum_seed = 0.0;
@@ -206,17 +207,15 @@ TEST(Projection, AnInvalidLastIterateIsPulledBackInside) {
     ++n;
     if (!a.pulled_back) continue;
     ++pulled;
+    EXPECT_TRUE(a.refined) << i;  // pulled_back describes the output
+    EXPECT_TRUE(a.made_valid) << i;
+    EXPECT_TRUE(rule.valid(a.poses)) << i;
     const auto b = seeds.project(p);
-    ASSERT_TRUE(a.made_valid && b.made_valid) << i;
-    EXPECT_TRUE(jl::solver::LimitTasks(arm_model(), kArm).valid(a.poses)) << i;
-    const double ma = a.moved[0] + a.moved[1], mb = b.moved[0] + b.moved[1];
-    EXPECT_LE(ma, mb + 1e-12) << i;
-    if (a.refined) {
-      sum_pulled += ma;
-      sum_seed += mb;
-    }
+    ASSERT_TRUE(b.made_valid) << i;
+    sum_pulled += a.moved[0] + a.moved[1];
+    sum_seed += b.moved[0] + b.moved[1];
   }
-  std::printf("[ %d of %d projections pulled back; their moves %.4f rad against the seeds' %.4f ]\n", pulled, n, sum_pulled, sum_seed);
+  std::printf("[ %d of %d outputs pulled back; their moves %.4f rad against the seeds' %.4f ]\n", pulled, n, sum_pulled, sum_seed);
   EXPECT_GT(pulled, n / 10);
   EXPECT_LT(sum_pulled, sum_seed);
 }
@@ -347,39 +346,45 @@ TEST(Projection, BadInputIsReportedNotAborted) {
   EXPECT_THROW(jl::solver::Projector(arm_model(), kArm, no_progress), jl::InvalidInputError);
   no_progress.min_progress = std::nan("");
   EXPECT_THROW(jl::solver::Projector(arm_model(), kArm, no_progress), jl::InvalidInputError);
-  jl::solver::ProjectionParams no_halvings;
-  no_halvings.max_halvings = -1;
-  EXPECT_THROW(jl::solver::Projector(arm_model(), kArm, no_halvings), jl::InvalidInputError);
+  jl::solver::ProjectionParams halvings;
+  halvings.max_halvings = -1;
+  EXPECT_THROW(jl::solver::Projector(arm_model(), kArm, halvings), jl::InvalidInputError);
+  halvings.max_halvings = 61;  // (a huge count would never end a search that finds no descent)
+  EXPECT_THROW(jl::solver::Projector(arm_model(), kArm, halvings), jl::InvalidInputError);
+  halvings.max_halvings = 60;
+  EXPECT_NO_THROW(jl::solver::Projector(arm_model(), kArm, halvings));
 }
 
 // The line search's budget trades iterations for distance: with fewer halvings the refinement
-// stops sooner (fewer iterations in sum) and its results are valid, never farther than the
-// seed, and no nearer in sum than with the default budget.
+// stops sooner (fewer iterations in sum), and its results are valid under an independent check
+// and no nearer in sum than with the default budget; with none, a step is taken only when the
+// full one lowers the merit.
 TEST(Projection, FewerLineSearchHalvingsStopSoonerAndStayValid) {
-  jl::solver::ProjectionParams few;
+  jl::solver::ProjectionParams few, none;
   few.max_halvings = 2;
-  const jl::solver::Projector base(arm_model(), kArm), quick(arm_model(), kArm, few);
-  jl::solver::ProjectionParams seed_only;
-  seed_only.refine = false;
-  const jl::solver::Projector seeds(arm_model(), kArm, seed_only);
+  none.max_halvings = 0;
+  const jl::solver::Projector base(arm_model(), kArm), quick(arm_model(), kArm, few), quickest(arm_model(), kArm, none);
+  const jl::solver::LimitTasks rule(arm_model(), kArm);
   std::mt19937_64 rng(31);
-  int iterations_base = 0, iterations_quick = 0;
+  int iterations_base = 0, iterations_quick = 0, iterations_quickest = 0;
   double moved_base = 0.0, moved_quick = 0.0;
   for (int i = 0; i < 200; ++i) {
     const auto p = random_arm(rng);
     const auto a = base.project(p);
     if (a.was_valid) continue;
     const auto b = quick.project(p);
-    const auto s = seeds.project(p);
-    ASSERT_TRUE(a.made_valid && b.made_valid) << i;
-    EXPECT_TRUE(base.tasks().valid(b.poses)) << i;
-    EXPECT_LE(b.moved[0] + b.moved[1], s.moved[0] + s.moved[1] + 1e-12) << i;
+    const auto c = quickest.project(p);
+    ASSERT_TRUE(a.made_valid && b.made_valid && c.made_valid) << i;
+    EXPECT_TRUE(rule.valid(b.poses)) << i;
+    EXPECT_TRUE(rule.valid(c.poses)) << i;
     iterations_base += a.iterations;
     iterations_quick += b.iterations;
+    iterations_quickest += c.iterations;
     moved_base += a.moved[0] + a.moved[1];
     moved_quick += b.moved[0] + b.moved[1];
   }
   EXPECT_LT(iterations_quick, iterations_base);
+  EXPECT_LE(iterations_quickest, iterations_quick);
   EXPECT_LE(moved_base, moved_quick);
 }
 

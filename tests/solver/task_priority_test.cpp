@@ -118,8 +118,9 @@ TEST(TaskPriorityProjector, IsASymmetricIdempotentNullSpaceProjectorOnRandomProb
   EXPECT_GE(with_active_rows, 10);  // the inequality level is exercised, not always skipped
 }
 
-// Without diagnostics the step is the same bit for bit; only the projector (empty) and the
-// σ_min of a Cholesky-solved lowest level (0) are left out.
+// Without diagnostics the priority step is the same bit for bit; only the projector (empty)
+// and the σ_min of a Cholesky-solved lowest level (0) are left out. The simple rule needs its
+// projector for the step and keeps it.
 TEST(TaskPriorityProjector, DiagnosticsOffGivesTheSameStep) {
   js::SolverParams with, without;
   without.diagnostics = false;
@@ -128,6 +129,7 @@ TEST(TaskPriorityProjector, DiagnosticsOffGivesTheSameStep) {
     std::mt19937_64 rng(seed);
     std::vector<js::Task> levels;
     levels.push_back(inequality(random_matrix(rng, 2, n), (VectorXd(2) << -0.3, 0.2).finished(), "limits"));
+    levels.push_back(equality(random_matrix(rng, 2, n), 0.1 * random_vector(rng, 2), "two rows"));
     levels.push_back(equality(random_matrix(rng, 40, n), random_vector(rng, 40), "data"));
     const js::StepResult a = js::priority_step(levels, n, with);
     const js::StepResult b = js::priority_step(levels, n, without);
@@ -140,9 +142,20 @@ TEST(TaskPriorityProjector, DiagnosticsOffGivesTheSameStep) {
       EXPECT_EQ(a.levels[i].active_rows, b.levels[i].active_rows);
       EXPECT_EQ(a.levels[i].rank, b.levels[i].rank);
       EXPECT_EQ(a.levels[i].residual, b.levels[i].residual);
+      EXPECT_EQ(a.levels[i].damping, b.levels[i].damping);
+      if (i + 1 < a.levels.size()) {
+        EXPECT_EQ(a.levels[i].sigma_min, b.levels[i].sigma_min) << "seed " << seed << " level " << i;
+      }
     }
     EXPECT_GT(a.levels.back().sigma_min, 0.0) << "seed " << seed;  // the data level: solved by Cholesky
     EXPECT_EQ(b.levels.back().sigma_min, 0.0) << "seed " << seed;
+    // The simple rule: the same step and its n × n projector either way.
+    const js::StepResult sa = js::step(levels, n, with, js::StepRule::kSimple);
+    const js::StepResult sb = js::step(levels, n, without, js::StepRule::kSimple);
+    ASSERT_EQ(sa.delta.size(), n);
+    EXPECT_EQ(sa.delta, sb.delta) << "seed " << seed;
+    EXPECT_EQ(sb.projector.rows(), n);
+    EXPECT_EQ(sa.projector, sb.projector);
   }
 }
 

@@ -21,9 +21,10 @@
 ///    difference). A step is kept only if every joint stays inside its support and a merit
 ///    (distance + violation in radians) falls, else it is halved; it stops when an iteration
 ///    gains less than `min_progress`. An invalid last iterate (a slide along the curved
-///    boundary ends just outside it) is pulled back by up to two steps of the limit levels alone
-///    (each violated row pushed to the target with the smallest change); if that fails, it is
-///    bisected back towards the best valid iterate. This slides the seed along the boundary to a
+///    boundary ends just outside it) is pulled back by up to two priority steps of the limit
+///    levels alone (every row below the target pushed to it, by the damped least-norm change),
+///    unless the best valid iterate met on the way is nearer; if that fails, it is bisected back
+///    towards the best valid iterate. This slides the seed along the boundary to a
 ///    locally nearest valid pose (docs/solver.md).
 /// 4. **The result** is the refined pose when it is valid and not farther than the seed (summed
 ///    displacement), else the seed. A frame no candidate can make valid (no seed found) comes
@@ -58,7 +59,7 @@ struct ProjectionParams {
   double min_progress = 1e-4;
   /// The line search halves a step that does not lower the merit up to this many times, then
   /// ends the refinement (6: down to 1/64 of the step it started from; docs/solver.md has the
-  /// trade-off measured).
+  /// trade-off measured). At most 60.
   int max_halvings = 6;
   StepRule rule = StepRule::kPriority;
 
@@ -82,7 +83,8 @@ struct FrameProjection {
   bool made_valid = false;  ///< the output is valid (true when was_valid)
   bool seeded = false;      ///< some joint needed a seed
   bool refined = false;     ///< the solver's result was kept (else the seed, when seeded)
-  bool pulled_back = false; ///< the solver's last iterate was invalid and was pulled back inside
+  /// The output is the refinement's, whose last iterate was invalid and was pulled back inside.
+  bool pulled_back = false;
   Outcome outcome = Outcome::kConverged;  ///< of the solver (kConverged when not run)
   int iterations = 0;
 };
@@ -93,7 +95,7 @@ class Projector {
  public:
   /// @throws InvalidInputError if a joint is not in the model, is repeated, or joints is empty,
   ///         or a parameter is out of range (seed_candidates < 1, bisection_steps < 1,
-  ///         min_progress < 0, max_halvings < 0).
+  ///         min_progress < 0, max_halvings outside [0, 60]).
   Projector(const limits::JointLimitModel& model, std::vector<std::string> joints, ProjectionParams params = {});
   ~Projector();
   Projector(Projector&&) noexcept;

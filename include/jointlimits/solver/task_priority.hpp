@@ -68,10 +68,12 @@ struct SolverParams {
   int max_iterations = 50;
   double step_tolerance = 1e-7;     ///< converged when |Δθ|₂ below this …
   double task_tolerance = 1e-6;     ///< … and every required task is met within this
-  /// priority_step's diagnostics: the projector P and the σ_min of a lowest level solved by
-  /// Cholesky (an eigenvalue solve). false leaves StepResult::projector empty (0 × 0) and that
-  /// σ_min 0; Δθ and every other report are the same. About 4 % of a projection's instructions
-  /// (docs/solver.md).
+  /// The priority rule's diagnostics (priority_step, and step() and solve() with kPriority,
+  /// or with no levels): the projector P and the σ_min of a lowest level solved by Cholesky (an
+  /// eigenvalue solve). false leaves StepResult::projector empty (0 × 0) and that σ_min 0; Δθ
+  /// and every other report are the same (but a failed eigenvalue solve, which with true gives
+  /// an empty step, is not noticed). The simple rule's projector is part of its step and is
+  /// always computed. About 4 % of a projection's instructions (docs/solver.md).
   bool diagnostics = true;
 };
 
