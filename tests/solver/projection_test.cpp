@@ -31,6 +31,13 @@ const jl::limits::JointLimitModel& arm_model() { return *jl::testing::synthetic_
 
 const std::vector<std::string> kArm{"shoulder", "elbow"};
 
+// The projector of the arm that returns the seeds, without the refinement.
+jl::solver::Projector seed_only_projector() {
+  jl::solver::ProjectionParams p;
+  p.refine = false;
+  return jl::solver::Projector(arm_model(), kArm, p);
+}
+
 std::vector<JointPose> random_arm(std::mt19937_64& rng) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   return {JointPose::of_rotation(jl::testing::random_rotation(rng)), JointPose::of_angles(-1.0 + 4.2 * u(rng), -2.2 + 4.3 * u(rng))};
@@ -162,9 +169,7 @@ TEST(Projection, EveryUniformRandomPoseBecomesValidAndTheModelAgrees) {
 }
 
 TEST(Projection, RefinementLandsCloserThanTheSeedAndOnTheBoundary) {
-  jl::solver::ProjectionParams seed_only;
-  seed_only.refine = false;
-  const jl::solver::Projector refined(arm_model(), kArm), seeds(arm_model(), kArm, seed_only);
+  const jl::solver::Projector refined(arm_model(), kArm), seeds = seed_only_projector();
   std::mt19937_64 rng(13);
   double sum_refined = 0.0, sum_seed = 0.0;
   int n = 0, kept = 0;
@@ -193,9 +198,7 @@ TEST(Projection, RefinementLandsCloserThanTheSeedAndOnTheBoundary) {
 // limit levels alone. Far from the valid set this is common; the outputs that come from it are
 // valid under an independent check of the model's rule and, in sum, nearer than the seeds.
 TEST(Projection, AnInvalidLastIterateIsPulledBackInside) {
-  jl::solver::ProjectionParams seed_only;
-  seed_only.refine = false;
-  const jl::solver::Projector refined(arm_model(), kArm), seeds(arm_model(), kArm, seed_only);
+  const jl::solver::Projector refined(arm_model(), kArm), seeds = seed_only_projector();
   const jl::solver::LimitTasks rule(arm_model(), kArm);
   std::mt19937_64 rng(29);
   int pulled = 0, n = 0;
@@ -227,9 +230,7 @@ TEST(Projection, AnInvalidLastIterateIsPulledBackInside) {
 TEST(Projection, MatchesSlsqpOnTheWholeArm) {
   const jl::solver::ProjectionParams params;
   const jl::solver::Projector proj(arm_model(), kArm, params);
-  jl::solver::ProjectionParams seed_only = params;
-  seed_only.refine = false;
-  const jl::solver::Projector seeds(arm_model(), kArm, seed_only);
+  const jl::solver::Projector seeds = seed_only_projector();  // the same params, without the refinement
   const jl::solver::LimitTasks& tasks = proj.tasks();
   const jl::synthetic::SyntheticArm arm;
   std::mt19937_64 rng(17);
