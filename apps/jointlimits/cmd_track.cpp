@@ -68,7 +68,7 @@ void check_writable(const std::string& path) {
 }
 
 nlohmann::json summary_json(const tracking::TrackSummary& s, bool scored) {
-  nlohmann::json j = {{"frames", s.frames},         {"invalid_frames", s.invalid_frames}, {"projected_frames", s.projected_frames},
+  nlohmann::json j = {{"frames", s.frames},         {"invalid_frames", s.invalid_frames}, {"projected_frames", s.projected_frames}, {"start_projected_frames", s.start_projected_frames},
                       {"mean_ms", s.mean_ms},       {"max_ms", s.max_ms},                 {"mean_iterations", s.mean_iterations}};
   if (scored) {
     j["elbow_error_mm"] = s.elbow_error_mm;
@@ -148,8 +148,10 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     bool no_limits = false, json = false;
     int iterations = 8;
     int refit = tracking::TrackerParams{}.refit_iterations;
+    int corrections = tracking::TrackerParams{}.limit_corrections;
     double root_prior = tracking::TrackerParams{}.root_prior;
     bool no_trunk_fit = false;
+    bool no_project_start = false;
   };
   auto st = std::make_shared<State>();
   CLI::App* cmd = app.add_subcommand("track", "fit the soft-body upper body to a sequence of point clouds, with the joint limits as "
@@ -164,6 +166,11 @@ void register_track(CLI::App& app, GlobalOptions& g) {
   cmd->add_option("--max-iterations", st->iterations, "solver iterations per frame")->check(CLI::Range(1, 1000));
   cmd->add_option("--refit-iterations", st->refit, "with limits: iterations after a projection, inside the valid set (0: none)")
       ->check(CLI::Range(0, 1000));
+  cmd->add_option("--limit-corrections", st->corrections,
+                  "with limits: steps of the limits alone that take a line-search trial back inside before it is judged (0: none)")
+      ->check(CLI::Range(0, 100));
+  cmd->add_flag("--no-project-start", st->no_project_start,
+                "with limits: start each frame from its prediction even when that is invalid, instead of its projection");
   cmd->add_option("--root-prior", st->root_prior, "weight of the prior holding the thorax at its predicted pose, per metre and radian (0: none)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--no-trunk-fit", st->no_trunk_fit,
@@ -178,6 +185,8 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     params.enforce_limits = !st->no_limits;
     params.max_iterations = st->iterations;
     params.refit_iterations = st->refit;
+    params.limit_corrections = st->corrections;
+    params.project_start = !st->no_project_start;
     params.root_prior = st->root_prior;
     if (st->csv == "-" && (st->json || !g.quiet)) {
       throw InvalidInputError("track: --csv - writes the CSV to stdout; add --quiet and leave out --json");

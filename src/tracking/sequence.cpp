@@ -241,6 +241,7 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
     s.invalid_frames += out.fit.valid ? 0 : 1;
     s.failures += out.failure ? 1 : 0;
     s.projected_frames += out.fit.projected ? 1 : 0;
+    s.start_projected_frames += out.fit.start_projected ? 1 : 0;
     ms_sum += out.milliseconds;
     s.max_ms = std::max(s.max_ms, out.milliseconds);
     it_sum += out.fit.iterations;
@@ -264,7 +265,7 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
 std::string track_csv(const Tracker& tracker, const TrackRun& run) {
   const kinematics::Body& body = tracker.body();
   const bool scored = !run.frames.empty() && run.frames.front().errors.has_value();
-  std::string out = "frame,time,points,iterations,milliseconds,cost,inliers,valid,projected";
+  std::string out = "frame,time,points,iterations,milliseconds,cost,inliers,valid,projected,start_projected";
   for (const LimitedJoint& j : tracker.limited_joints()) out += "," + body.joint(j.body_joint).name + ".margin";
   // The angles of 1- and 2-DOF limited joints (the elbows' flexion and twist), degrees, and
   // with truth the true ones: where an over-twisted or backward-bent elbow shows.
@@ -293,6 +294,7 @@ std::string track_csv(const Tracker& tracker, const TrackRun& run) {
     }
     out += f.fit.valid ? ",1" : ",0";
     out += f.fit.projected ? ",1" : ",0";
+    out += f.fit.start_projected ? ",1" : ",0";
     for (double g : f.fit.margins) {
       out += ",";
       io::append_number(out, g);

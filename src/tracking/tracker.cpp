@@ -43,7 +43,7 @@ struct Tracker::Impl {
 
   Impl(SoftBody s, std::shared_ptr<const limits::JointLimitModel> m, TrackerParams p)
       : soft(std::move(s)), model(std::move(m)), params(p) {
-    if (params.max_iterations < 0 || params.refit_iterations < 0 || params.halvings < 0 || !finite_params(params)) {
+    if (params.max_iterations < 0 || params.refit_iterations < 0 || params.halvings < 0 || params.limit_corrections < 0 || !finite_params(params)) {
       throw InvalidInputError("tracker: iterations and halvings must be ≥ 0, every parameter finite and the root prior ≥ 0");
     }
     if (!model) return;
@@ -252,10 +252,11 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
 
   FrameFit out;
   BodyPose pose = start;
+  const bool enforce = p.enforce_limits && !m.chains.empty();
+  if (enforce && p.project_start && worst_violation(pose) > 0.0) out.start_projected = m.project(pose);
   place(pose);
   evaluate();
-  const bool enforce = p.enforce_limits && !m.chains.empty();
-  std::vector<solver::Task> levels;
+  std::vector<solver::Task> levels, correction;
   // Up to `iterations` steps from `pose` (placed and evaluated).
   auto iterate = [&](int iterations) {
     for (int it = 0; it < iterations; ++it) {
@@ -290,6 +291,16 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
       BodyPose trial;
       for (int h = 0; h <= p.halvings; ++h, delta *= 0.5) {
         trial = kinematics::retract(body, pose, delta);
+        // A step along a curved boundary leaves the valid set by a second-order amount that
+        // halving only shrinks; the limit levels alone, linearised at the trial, take it back
+        // (the least change that restores their rows, in priority order).
+        for (int c = 0; enforce && c < p.limit_corrections && worst_violation(trial) > violation + 1e-12; ++c) {
+          correction.clear();
+          m.limit_levels(trial, correction);
+          const solver::StepResult back = solver::step(correction, n, p.solver, p.rule);
+          if (back.delta.size() != n || !back.delta.allFinite()) break;
+          trial = kinematics::retract(body, trial, back.delta);
+        }
         place(trial);
         evaluate_raw(d_trial, J_trial, norms_trial);
         r_trial = d_trial.cwiseProduct(scale);

@@ -35,7 +35,7 @@ namespace {
 using namespace jointlimits::cli_test;  // Result, slurp, spit, split, lines_of, contains, CommandRunner
 
 // The per-frame CSV's fixed leading columns (sequence.hpp, track_csv).
-const std::vector<std::string> kLeading{"frame", "time", "points", "iterations", "milliseconds", "cost", "inliers", "valid", "projected"};
+const std::vector<std::string> kLeading{"frame", "time", "points", "iterations", "milliseconds", "cost", "inliers", "valid", "projected", "start_projected"};
 const std::vector<std::string> kMargins{"right_shoulder.margin", "right_elbow.margin", "left_shoulder.margin", "left_elbow.margin"};
 // With truth, the last columns.
 const std::vector<std::string> kTrailing{"right_elbow.error_mm", "right_wrist.error_mm", "left_elbow.error_mm",
@@ -236,12 +236,14 @@ TEST_F(TrackCli, NoLimitsTracksAndStillReportsTheLimits) {
   EXPECT_EQ(j.value("frames", -1), 5);
   EXPECT_EQ(j.value("limits", true), false);
   EXPECT_EQ(j.value("projected_frames", -1), 0);  // nothing is projected without enforcement
+  EXPECT_EQ(j.value("start_projected_frames", -1), 0);
   const Csv csv = parse_csv(slurp(csv_path));
   ASSERT_EQ(csv.rows.size(), 5u);
   int invalid_rows = 0;
   for (std::size_t k = 0; k < csv.rows.size(); ++k) {
     for (const std::string& c : kMargins) EXPECT_TRUE(std::isfinite(csv.number(k, c))) << c;
     EXPECT_EQ(csv.rows[k][csv.column("projected")], "0");
+    EXPECT_EQ(csv.rows[k][csv.column("start_projected")], "0");
     invalid_rows += csv.rows[k][csv.column("valid")] == "0" ? 1 : 0;
   }
   EXPECT_EQ(invalid_rows, j.value("invalid_frames", -1));
@@ -252,6 +254,14 @@ TEST_F(TrackCli, NoLimitsTracksAndStillReportsTheLimits) {
   const Result bad = run({"track", seq, "--model", m, "--refit-iterations", "-1"});
   EXPECT_NE(bad.code, 0);
   EXPECT_TRUE(contains(bad.err, "--refit-iterations")) << describe(bad);
+  // The line search's limit corrections and the start's projection can be switched off; a
+  // negative count is refused.
+  const json uncorrected = parse_object(ok({"track", seq, "--model", m, "--limit-corrections", "0", "--no-project-start", "--json"}));
+  EXPECT_EQ(uncorrected.value("frames", -1), 5);
+  EXPECT_EQ(uncorrected.value("start_projected_frames", -1), 0);
+  const Result bad_corrections = run({"track", seq, "--model", m, "--limit-corrections", "-1"});
+  EXPECT_NE(bad_corrections.code, 0);
+  EXPECT_TRUE(contains(bad_corrections.err, "--limit-corrections")) << describe(bad_corrections);
   // The root prior: 0 (none) runs, and the thorax then moves more freely than with the default,
   // so the errors differ; a negative weight is refused.
   const json held_root = parse_object(ok({"track", seq, "--model", m, "--json"}));

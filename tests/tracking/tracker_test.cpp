@@ -157,6 +157,7 @@ TEST(Tracker, RefitAfterAProjectionStaysValidAndFitsBetter) {
   projected_only.enforce_limits = true;
   projected_only.max_iterations = 1;  // too few to reach the valid set by steps
   projected_only.refit_iterations = 0;
+  projected_only.project_start = false;  // start from the invalid pose itself, so that the end is projected
   jt::TrackerParams refitted = projected_only;
   refitted.refit_iterations = 6;
   const jt::Tracker a(jt::upper_body_soft_body(), model, projected_only);
@@ -183,6 +184,49 @@ TEST(Tracker, RefitAfterAProjectionStaysValidAndFitsBetter) {
     EXPECT_GE(fb.inliers, fa.inliers) << seed;
   }
   EXPECT_GE(compared, 3);  // the case is exercised
+}
+
+// Data of an impossible arm whose nearest valid pose lies elsewhere on the boundary than the
+// start: the fit must slide along the curved limit. A step along it leaves the valid set by a
+// second-order amount that halving only shrinks, so without the line search's correction every
+// trial is refused and the fit stalls near the start.
+TEST(Tracker, LineSearchCorrectionSlidesAlongACurvedLimit) {
+  const auto model = arm_model();
+  jt::TrackerParams corrected = unconstrained();
+  corrected.enforce_limits = true;
+  corrected.project_invalid = false;  // judge the steps alone
+  jt::TrackerParams uncorrected = corrected;
+  uncorrected.limit_corrections = 0;
+  const jt::Tracker a(jt::upper_body_soft_body(), model, corrected);
+  const jt::Tracker b(jt::upper_body_soft_body(), model, uncorrected);
+  const jk::Body& body = a.body();
+  int closer = 0, cases = 0;
+  for (std::uint64_t seed = 31; seed <= 38; ++seed) {
+    jk::BodyPose start = valid_pose(body, seed);
+    state(body, start, "right_elbow").angles[0] = -30.0 * kDeg;
+    jk::BodyPose target = start;
+    state(body, target, "right_elbow").angles[1] += 50.0 * kDeg;
+    state(body, target, "right_shoulder").rotation =
+        state(body, target, "right_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(20.0 * kDeg, Eigen::Vector3d::UnitY()));
+    // The start: the invalid arm projected onto the boundary (a valid pose, a limit active).
+    jt::TrackerParams project_only = corrected;
+    project_only.max_iterations = 0;
+    project_only.project_invalid = true;
+    const jt::Tracker projector(jt::upper_body_soft_body(), model, project_only);
+    const jk::BodyPose boundary = projector.fit(start, jt::skin_points(a.soft_body(), start, 500, seed)).pose;
+    if (!a.valid(boundary)) continue;
+    const Eigen::Matrix3Xd points = jt::skin_points(a.soft_body(), target, 2000, seed);
+    const jt::FrameFit fa = a.fit(boundary, points);
+    const jt::FrameFit fb = b.fit(boundary, points);
+    ++cases;
+    EXPECT_TRUE(fa.valid) << seed;
+    EXPECT_TRUE(fb.valid) << seed;
+    const double ea = worst_error(body, fa.pose, target), eb = worst_error(body, fb.pose, target);
+    closer += ea < eb - 0.003 ? 1 : 0;
+    EXPECT_LT(ea, eb + 0.003) << seed;
+  }
+  EXPECT_GE(cases, 6);
+  EXPECT_GE(closer, cases / 2);
 }
 
 TEST(Tracker, RejectsMismatchedJointsAndParameters) {

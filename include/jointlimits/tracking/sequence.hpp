@@ -76,6 +76,7 @@ struct TrackSummary {
   double max_ms = 0.0;
   double mean_iterations = 0.0;
   int projected_frames = 0;
+  int start_projected_frames = 0;  ///< frames whose (predicted) start pose was projected first
 };
 
 struct TrackRun {
@@ -112,7 +113,7 @@ struct SequenceBody {
                                       Prediction prediction = Prediction::kConstantVelocity);
 
 /// The per-frame CSV (docs/tracking.md): frame, time, points, iterations, milliseconds, cost,
-/// inliers, valid, projected, one margin column per limited joint, the angles of the 1- and
+/// inliers, valid, projected, start_projected, one margin column per limited joint, the angles of the 1- and
 /// 2-DOF limited joints in degrees (with truth each followed by the true one), and with truth
 /// the four joint errors in millimetres, the largest and failure. With truth, `run.truth` must
 /// still be alive.

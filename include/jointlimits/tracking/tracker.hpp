@@ -54,6 +54,12 @@ struct TrackerParams {
   double step_tolerance = 1e-4;  ///< stop when the accepted |Δθ|₂ is below this
   double cost_tolerance = 1e-3;  ///< stop when the weighted cost falls by less than this fraction
   int halvings = 4;              ///< line-search halvings per iteration
+  /// With enforce_limits: a line-search trial that leaves a limit more violated than the pose it
+  /// starts from is first corrected by up to this many steps of the limit levels alone (from the
+  /// trial; the least change that brings their rows back to the inequality target), and refused
+  /// only if it is still more violated. Without it, a step along a curved boundary is refused at
+  /// every halving and the fit stalls there (docs/tracking.md). 0: no correction.
+  int limit_corrections = 1;
   /// IRLS weights of the residuals: Cauchy with a 3 cm scale, points 12 cm or more outside the
   /// skin dropped (metric residuals; measured on the stereo benchmark, docs/tracking.md).
   RobustWeighting robust = {RobustKernel::kCauchy, 0.03, 0.12};
@@ -70,6 +76,10 @@ struct TrackerParams {
   double root_prior = 0.2;
   bool enforce_limits = true;    ///< false: the unconstrained tracker (limits only reported)
   bool project_invalid = true;   ///< with enforce_limits: project a frame that ends invalid
+  /// With enforce_limits: an invalid start pose (a prediction past a limit) is projected onto the
+  /// valid set before the first step, so that the steps, which never leave the valid set more
+  /// than they found it, start inside it.
+  bool project_start = true;
   /// After a projection, up to this many further steps from the projected pose, each kept only
   /// if the pose stays valid (the data pulls again inside the valid set). 0: the projection is
   /// the result.
@@ -102,6 +112,7 @@ struct FrameFit {
   int inliers = 0;          ///< points with a non-zero weight at the result
   bool valid = true;        ///< every limited joint valid under the model at the result
   bool projected = false;   ///< the result was projected onto the valid set
+  bool start_projected = false;  ///< the start pose was invalid and was projected first (TrackerParams::project_start)
   /// Per limited joint (LimitedJoint order), the smallest g = F − iso of its rows at the result.
   std::vector<double> margins;
 };
@@ -110,7 +121,7 @@ class Tracker {
  public:
   /// @param model  may be null: no limits at all (every frame valid).
   /// @throws InvalidInputError if a limited joint's DOF differs from its model joint's, or a
-  ///         parameter is out of range (max_iterations, refit_iterations or halvings < 0, root_prior < 0,
+  ///         parameter is out of range (max_iterations, refit_iterations, halvings or limit_corrections < 0, root_prior < 0,
   ///         non-finite values).
   Tracker(SoftBody body, std::shared_ptr<const limits::JointLimitModel> model, TrackerParams params = {});
   ~Tracker();
