@@ -15,15 +15,17 @@
 ///
 /// Each iteration: residuals and Jacobian at the current pose, weights, one step, then a
 /// backtracking line search on the weighted cost with the weights held (up to `halvings`
-/// halvings); with limits enforced a trial is also refused if it leaves a limited joint more
-/// violated than before. The fit stops when a step or the relative cost decrease falls below
+/// halvings). With limits enforced, a trial that leaves a limited joint more violated than
+/// before is first corrected by steps of the limit levels alone (limit_corrections), and refused
+/// if it is still more violated. The fit stops when a step or the relative cost decrease falls below
 /// its tolerance, no trial is accepted, or after max_iterations.
 ///
 /// Limits. Every body joint whose `limit` names a joint of the model is checked (also with
 /// enforcement off: `FrameFit::valid` is then the tracker's report of impossible poses). Joints
 /// are grouped into chains (a limited joint and the limited joints below it, e.g. shoulder →
 /// elbow per arm); each chain is one solver::LimitTasks over the model, so a mirrored left arm
-/// uses the right-arm model unchanged (kinematics::JointSpec::mirrored). With enforcement on, a
+/// uses the right-arm model unchanged (kinematics::JointSpec::mirrored). With enforcement on, an
+/// invalid start pose is projected onto the valid set first (project_start), and a
 /// frame whose fit still ends invalid (the linearised constraints overshot) is projected onto
 /// the valid set (solver::Projector), chain by chain, and `projected` says so; up to
 /// `refit_iterations` further steps then pull it towards the data again, each kept only if the
