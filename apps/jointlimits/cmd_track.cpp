@@ -68,8 +68,13 @@ void check_writable(const std::string& path) {
 }
 
 nlohmann::json summary_json(const tracking::TrackSummary& s, bool scored) {
-  nlohmann::json j = {{"frames", s.frames},         {"invalid_frames", s.invalid_frames}, {"projected_frames", s.projected_frames}, {"start_projected_frames", s.start_projected_frames},
-                      {"mean_ms", s.mean_ms},       {"max_ms", s.max_ms},                 {"mean_iterations", s.mean_iterations}};
+  nlohmann::json j = {{"frames", s.frames},
+                      {"invalid_frames", s.invalid_frames},
+                      {"projected_frames", s.projected_frames},
+                      {"start_projected_frames", s.start_projected_frames},
+                      {"mean_ms", s.mean_ms},
+                      {"max_ms", s.max_ms},
+                      {"mean_iterations", s.mean_iterations}};
   if (scored) {
     j["elbow_error_mm"] = s.elbow_error_mm;
     j["wrist_error_mm"] = s.wrist_error_mm;

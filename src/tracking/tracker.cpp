@@ -43,8 +43,10 @@ struct Tracker::Impl {
 
   Impl(SoftBody s, std::shared_ptr<const limits::JointLimitModel> m, TrackerParams p)
       : soft(std::move(s)), model(std::move(m)), params(p) {
-    if (params.max_iterations < 0 || params.refit_iterations < 0 || params.halvings < 0 || params.limit_corrections < 0 || !finite_params(params)) {
-      throw InvalidInputError("tracker: iterations and halvings must be ≥ 0, every parameter finite and the root prior ≥ 0");
+    if (params.max_iterations < 0 || params.refit_iterations < 0 || params.halvings < 0 || params.limit_corrections < 0 ||
+        !finite_params(params)) {
+      throw InvalidInputError(
+          "tracker: iterations, halvings and limit corrections must be ≥ 0, every parameter finite and the root prior ≥ 0");
     }
     if (!model) return;
     const kinematics::Body& body = soft.body();
@@ -285,27 +287,35 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
       const double norm = delta.norm();
       if (norm > p.solver.max_step) delta *= p.solver.max_step / norm;
       if (delta.norm() < p.step_tolerance) break;
+      // A trial may leave the limits no more violated than the pose is; a valid pose (g ≥ 0 on
+      // every row) stays exactly valid, as FrameFit::valid counts it.
       const double violation = enforce ? worst_violation(pose) : 0.0;
+      const double allowed = violation > 0.0 ? violation + 1e-12 : 0.0;
       bool taken = false;
       double trial_cost = cost;
       BodyPose trial;
       for (int h = 0; h <= p.halvings; ++h, delta *= 0.5) {
         trial = kinematics::retract(body, pose, delta);
+        double trial_violation = enforce ? worst_violation(trial) : 0.0;
         // A step along a curved boundary leaves the valid set by a second-order amount that
         // halving only shrinks; the limit levels alone, linearised at the trial, take it back
-        // (the least change that restores their rows, in priority order).
-        for (int c = 0; enforce && c < p.limit_corrections && worst_violation(trial) > violation + 1e-12; ++c) {
+        // (the least change that restores their rows, in priority order; capped like a step).
+        for (int c = 0; c < p.limit_corrections && trial_violation > allowed; ++c) {
           correction.clear();
           m.limit_levels(trial, correction);
           const solver::StepResult back = solver::step(correction, n, p.solver, p.rule);
           if (back.delta.size() != n || !back.delta.allFinite()) break;
-          trial = kinematics::retract(body, trial, back.delta);
+          VectorXd back_delta = back.delta;
+          const double back_norm = back_delta.norm();
+          if (back_norm > p.solver.max_step) back_delta *= p.solver.max_step / back_norm;
+          trial = kinematics::retract(body, trial, back_delta);
+          trial_violation = worst_violation(trial);
         }
         place(trial);
         evaluate_raw(d_trial, J_trial, norms_trial);
         r_trial = d_trial.cwiseProduct(scale);
         trial_cost = weighted_cost(r_trial);
-        if (trial_cost < cost && (!enforce || worst_violation(trial) <= violation + 1e-12)) {
+        if (trial_cost < cost && trial_violation <= allowed) {
           taken = true;
           break;
         }

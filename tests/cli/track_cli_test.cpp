@@ -35,7 +35,8 @@ namespace {
 using namespace jointlimits::cli_test;  // Result, slurp, spit, split, lines_of, contains, CommandRunner
 
 // The per-frame CSV's fixed leading columns (sequence.hpp, track_csv).
-const std::vector<std::string> kLeading{"frame", "time", "points", "iterations", "milliseconds", "cost", "inliers", "valid", "projected", "start_projected"};
+const std::vector<std::string> kLeading{"frame", "time",  "points",    "iterations", "milliseconds",
+                                        "cost",  "inliers", "valid", "projected",  "start_projected"};
 const std::vector<std::string> kMargins{"right_shoulder.margin", "right_elbow.margin", "left_shoulder.margin", "left_elbow.margin"};
 // With truth, the last columns.
 const std::vector<std::string> kTrailing{"right_elbow.error_mm", "right_wrist.error_mm", "left_elbow.error_mm",

@@ -211,7 +211,8 @@ TEST(Tracker, LineSearchCorrectionSlidesAlongACurvedLimit) {
     // The start: the invalid arm projected onto the boundary (a valid pose, a limit active).
     jt::TrackerParams project_only = corrected;
     project_only.max_iterations = 0;
-    project_only.project_invalid = true;
+    project_only.project_start = true;
+    project_only.refit_iterations = 0;
     const jt::Tracker projector(jt::upper_body_soft_body(), model, project_only);
     const jk::BodyPose boundary = projector.fit(start, jt::skin_points(a.soft_body(), start, 500, seed)).pose;
     if (!a.valid(boundary)) continue;
@@ -229,10 +230,62 @@ TEST(Tracker, LineSearchCorrectionSlidesAlongACurvedLimit) {
   EXPECT_GE(closer, cases / 2);
 }
 
+// An invalid start (a prediction past a limit) is projected before the first step; the steps then
+// keep the pose valid, so the end needs no projection. Without it, the end is projected.
+TEST(Tracker, AnInvalidStartIsProjectedAndTheFitStaysValid) {
+  const auto model = arm_model();
+  jt::TrackerParams with = unconstrained();
+  with.enforce_limits = true;
+  jt::TrackerParams without = with;
+  without.project_start = false;
+  without.max_iterations = 1;  // too few to reach the valid set by steps
+  without.refit_iterations = 0;
+  jt::TrackerParams project_only = with;
+  project_only.max_iterations = 0;
+  project_only.refit_iterations = 0;
+  const jt::Tracker a(jt::upper_body_soft_body(), model, with);
+  const jt::Tracker b(jt::upper_body_soft_body(), model, without);
+  const jt::Tracker projector(jt::upper_body_soft_body(), model, project_only);
+  const jk::Body& body = a.body();
+  int cases = 0, ended_projected = 0;
+  for (std::uint64_t seed = 41; seed <= 46; ++seed) {
+    // The truth: a straight right elbow on the limit (a hyper-extended arm projected onto it).
+    jk::BodyPose impossible = valid_pose(body, seed);
+    state(body, impossible, "right_elbow").angles[0] = -30.0 * kDeg;
+    const jk::BodyPose truth = projector.fit(impossible, Eigen::Matrix3Xd::Zero(3, 0)).pose;
+    if (!a.valid(truth)) continue;
+    // The start: 10° further, past the limit.
+    jk::BodyPose start = truth;
+    state(body, start, "right_elbow").angles[0] -= 10.0 * kDeg;
+    if (a.valid(start)) continue;
+    ++cases;
+    const Eigen::Matrix3Xd points = jt::skin_points(a.soft_body(), truth, 2000, seed);
+    const jt::FrameFit fa = a.fit(start, points);
+    EXPECT_TRUE(fa.start_projected) << seed;
+    EXPECT_FALSE(fa.projected) << seed;
+    EXPECT_TRUE(fa.valid) << seed;
+    EXPECT_LT(worst_error(body, fa.pose, truth), 0.02) << seed;  // the data is valid: reached
+    const jt::FrameFit fb = b.fit(start, points);
+    EXPECT_FALSE(fb.start_projected) << seed;
+    ended_projected += fb.projected ? 1 : 0;  // one step rarely reaches the valid set
+    EXPECT_TRUE(fb.valid) << seed;
+    // From a valid pose nothing is projected.
+    const jt::FrameFit fc = a.fit(truth, points);
+    EXPECT_FALSE(fc.start_projected) << seed;
+    EXPECT_FALSE(fc.projected) << seed;
+    EXPECT_TRUE(fc.valid) << seed;
+  }
+  EXPECT_GE(cases, 4);
+  EXPECT_GE(ended_projected, cases / 2);
+}
+
 TEST(Tracker, RejectsMismatchedJointsAndParameters) {
   jt::TrackerParams bad;
   bad.max_iterations = -1;
   EXPECT_THROW(jt::Tracker(jt::upper_body_soft_body(), nullptr, bad), jl::InvalidInputError);
+  jt::TrackerParams bad_corrections;
+  bad_corrections.limit_corrections = -1;
+  EXPECT_THROW(jt::Tracker(jt::upper_body_soft_body(), nullptr, bad_corrections), jl::InvalidInputError);
   const jt::Tracker tracker(jt::upper_body_soft_body(), arm_model());
   jk::BodyPose wrong = tracker.body().neutral_pose();
   wrong.joints.pop_back();

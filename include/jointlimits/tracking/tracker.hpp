@@ -58,9 +58,10 @@ struct TrackerParams {
   int halvings = 4;              ///< line-search halvings per iteration
   /// With enforce_limits: a line-search trial that leaves a limit more violated than the pose it
   /// starts from is first corrected by up to this many steps of the limit levels alone (from the
-  /// trial; the least change that brings their rows back to the inequality target), and refused
-  /// only if it is still more violated. Without it, a step along a curved boundary is refused at
-  /// every halving and the fit stalls there (docs/tracking.md). 0: no correction.
+  /// trial; the least change that brings their rows back to the inequality target, capped at
+  /// solver.max_step), and refused only if it is still more violated. Without it, a step along a
+  /// curved boundary is refused at every halving and the fit stalls there (docs/tracking.md).
+  /// 0: no correction. 2 tracked no better than 1 on the stereo benchmark (docs/tracking.md).
   int limit_corrections = 1;
   /// IRLS weights of the residuals: Cauchy with a 3 cm scale, points 12 cm or more outside the
   /// skin dropped (metric residuals; measured on the stereo benchmark, docs/tracking.md).
@@ -79,8 +80,10 @@ struct TrackerParams {
   bool enforce_limits = true;    ///< false: the unconstrained tracker (limits only reported)
   bool project_invalid = true;   ///< with enforce_limits: project a frame that ends invalid
   /// With enforce_limits: an invalid start pose (a prediction past a limit) is projected onto the
-  /// valid set before the first step, so that the steps, which never leave the valid set more
-  /// than they found it, start inside it.
+  /// valid set before the first step, chain by chain. The steps never accept a trial more
+  /// violated than the pose (a valid pose stays exactly valid), so a frame whose every chain was
+  /// projected ends valid without the data-blind projection of project_invalid; that one remains
+  /// for a chain the projector could not make valid.
   bool project_start = true;
   /// After a projection, up to this many further steps from the projected pose, each kept only
   /// if the pose stays valid (the data pulls again inside the valid set). 0: the projection is
@@ -114,7 +117,8 @@ struct FrameFit {
   int inliers = 0;          ///< points with a non-zero weight at the result
   bool valid = true;        ///< every limited joint valid under the model at the result
   bool projected = false;   ///< the result was projected onto the valid set
-  bool start_projected = false;  ///< the start pose was invalid and was projected first (TrackerParams::project_start)
+  /// The start pose was invalid and the projection moved some chain of it (TrackerParams::project_start).
+  bool start_projected = false;
   /// Per limited joint (LimitedJoint order), the smallest g = F − iso of its rows at the result.
   std::vector<double> margins;
 };
