@@ -157,6 +157,7 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     double root_prior = tracking::TrackerParams{}.root_prior;
     bool no_trunk_fit = false;
     bool no_project_start = false;
+    std::string prediction = "within-limits";
   };
   auto st = std::make_shared<State>();
   CLI::App* cmd = app.add_subcommand("track", "fit the soft-body upper body to a sequence of point clouds, with the joint limits as "
@@ -176,6 +177,10 @@ void register_track(CLI::App& app, GlobalOptions& g) {
       ->check(CLI::Range(0, 100));
   cmd->add_flag("--no-project-start", st->no_project_start,
                 "with limits: start each frame from its prediction even when that is invalid, instead of its projection");
+  cmd->add_option("--prediction", st->prediction,
+                  "each frame's start: within-limits (the last step repeated, each limited arm's share shortened to stay valid), "
+                  "constant-velocity (the last step repeated) or previous (the last result)")
+      ->check(CLI::IsMember({"within-limits", "constant-velocity", "previous"}));
   cmd->add_option("--root-prior", st->root_prior, "weight of the prior holding the thorax at its predicted pose, per metre and radian (0: none)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--no-trunk-fit", st->no_trunk_fit,
@@ -222,7 +227,10 @@ void register_track(CLI::App& app, GlobalOptions& g) {
       std::cerr << "jointlimits: warning: the " << clouds.size() << " clouds do not match the " << truth.frames.size()
                 << " frames of the subject file (count or frame numbers): not scored\n";
     }
-    const tracking::TrackRun run = tracking::track_sequence(tracker, truth.poses.front(), clouds, scored ? &truth : nullptr);
+    const tracking::Prediction prediction = st->prediction == "previous"            ? tracking::Prediction::kPrevious
+                                            : st->prediction == "constant-velocity" ? tracking::Prediction::kConstantVelocity
+                                                                                    : tracking::Prediction::kWithinLimits;
+    const tracking::TrackRun run = tracking::track_sequence(tracker, truth.poses.front(), clouds, scored ? &truth : nullptr, prediction);
     // Every output is built before any is written.
     const std::string csv = tracking::track_csv(tracker, run);
     std::string bvh;

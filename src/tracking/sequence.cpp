@@ -182,6 +182,49 @@ SequenceBody sequence_body(const SequenceTruth& truth, const std::vector<io::Clo
   return out;
 }
 
+namespace {
+
+// Prediction::kWithinLimits: the constant-velocity prediction from `before` and `pose`, each
+// limited chain that is valid at `pose` and invalid at the prediction scaled back to the largest
+// valid fraction of its velocity found by bisection.
+kinematics::BodyPose predict_within_limits(const Tracker& tracker, const kinematics::BodyPose& before, const kinematics::BodyPose& pose) {
+  const kinematics::Body& body = tracker.body();
+  Eigen::VectorXd v = kinematics::difference(body, before, pose);
+  kinematics::BodyPose predicted = kinematics::retract(body, pose, v);
+  const std::vector<LimitedJoint>& limited = tracker.limited_joints();
+  if (!tracker.params().enforce_limits || limited.empty()) return predicted;
+  int chains = 0;
+  for (const LimitedJoint& j : limited) chains = std::max(chains, j.chain + 1);
+  auto chain_valid = [&](const std::vector<double>& margins, int c) {
+    for (std::size_t k = 0; k < limited.size(); ++k) {
+      if (limited[k].chain == c && !(margins[k] >= 0.0)) return false;
+    }
+    return true;
+  };
+  const std::vector<double> now = tracker.margins(pose);
+  const std::vector<double> ahead = tracker.margins(predicted);
+  for (int c = 0; c < chains; ++c) {
+    if (chain_valid(ahead, c) || !chain_valid(now, c)) continue;
+    // The chain's joints are its own: scaling their tangent components leaves the others'.
+    auto scaled = [&](double t) {
+      Eigen::VectorXd w = v;
+      for (const LimitedJoint& j : limited) {
+        if (j.chain == c) w.segment(body.tangent_offset(j.body_joint), body.joint_dof(j.body_joint)) *= t;
+      }
+      return w;
+    };
+    double lo = 0.0, hi = 1.0;  // valid at lo, invalid at hi
+    for (int it = 0; it < 8; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (chain_valid(tracker.margins(kinematics::retract(body, pose, scaled(mid))), c) ? lo : hi) = mid;
+    }
+    v = scaled(lo);
+  }
+  return kinematics::retract(body, pose, v);
+}
+
+}  // namespace
+
 TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& start, const std::vector<io::CloudFrame>& clouds,
                         const SequenceTruth* truth, Prediction prediction) {
   if (truth != nullptr && truth->frames.size() != clouds.size()) {
@@ -201,9 +244,11 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
     out.time = clouds[f].time;
     out.points = static_cast<int>(clouds[f].points.cols());
     kinematics::BodyPose predicted = pose;
-    if (prediction == Prediction::kConstantVelocity && f >= 2) {
+    if (prediction != Prediction::kPrevious && f >= 2) {
       const kinematics::BodyPose& before = run.frames[f - 2].fit.pose;
-      predicted = kinematics::retract(tracker.body(), pose, kinematics::difference(tracker.body(), before, pose));
+      predicted = prediction == Prediction::kWithinLimits
+                      ? predict_within_limits(tracker, before, pose)
+                      : kinematics::retract(tracker.body(), pose, kinematics::difference(tracker.body(), before, pose));
     }
     const auto t0 = std::chrono::steady_clock::now();
     out.fit = tracker.fit(predicted, clouds[f].points);

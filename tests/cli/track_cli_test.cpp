@@ -260,6 +260,12 @@ TEST_F(TrackCli, NoLimitsTracksAndStillReportsTheLimits) {
   const json uncorrected = parse_object(ok({"track", seq, "--model", m, "--limit-corrections", "0", "--no-project-start", "--json"}));
   EXPECT_EQ(uncorrected.value("frames", -1), 5);
   EXPECT_EQ(uncorrected.value("start_projected_frames", -1), 0);
+  for (const char* prediction : {"within-limits", "constant-velocity", "previous"}) {
+    EXPECT_EQ(parse_object(ok({"track", seq, "--model", m, "--prediction", prediction, "--json"})).value("frames", -1), 5) << prediction;
+  }
+  const Result bad_prediction = run({"track", seq, "--model", m, "--prediction", "linear"});
+  EXPECT_NE(bad_prediction.code, 0);
+  EXPECT_TRUE(contains(bad_prediction.err, "--prediction")) << describe(bad_prediction);
   const Result bad_corrections = run({"track", seq, "--model", m, "--limit-corrections", "-1"});
   EXPECT_NE(bad_corrections.code, 0);
   EXPECT_TRUE(contains(bad_corrections.err, "--limit-corrections")) << describe(bad_corrections);

@@ -215,4 +215,44 @@ TEST(TrackingScore, OrientationErrorsSeeWhatPositionsCannot) {
   EXPECT_NEAR(s.shoulder_error_deg, 15.0, 3.0);  // 30° on one shoulder of two
 }
 
+
+// An arm straightening into its limit: the constant-velocity prediction runs past the limit once
+// the tracked elbow stops there, and that start must be projected; the prediction within the
+// limits shortens the arm's share of the velocity instead, so no start needs projecting and
+// every frame stays valid.
+TEST(TrackingPrediction, WithinLimitsStopsThePredictionAtTheLimit) {
+  jt::TrackerParams params;
+  const jt::Tracker tracker(jt::upper_body_soft_body(), jl::testing::synthetic_arm_model(), params);
+  const jk::Body& body = tracker.body();
+  const auto joint = [&](jk::BodyPose& p, const char* name) -> jk::JointState& {
+    return p.joints[static_cast<std::size_t>(body.index(name))];
+  };
+  jk::BodyPose pose = body.neutral_pose();
+  pose.root_translation = Eigen::Vector3d(0.0, 1.3, 2.0);
+  for (const char* side : {"right", "left"}) {
+    joint(pose, (std::string(side) + "_elbow").c_str()).angles = Eigen::Vector2d(1.2, 0.2);
+    joint(pose, (std::string(side) + "_shoulder").c_str()).rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.6, Eigen::Vector3d::UnitZ()));
+  }
+  ASSERT_TRUE(tracker.valid(pose));
+  jt::SequenceTruth truth;
+  std::vector<jl::io::CloudFrame> clouds;
+  for (int f = 0; f < 10; ++f) {
+    jk::BodyPose at = pose;
+    joint(at, "right_elbow").angles[0] = (60.0 - 12.0 * f) * std::numbers::pi / 180.0;  // to −48°
+    clouds.push_back({f, f / 14.0, jt::skin_points(tracker.soft_body(), at, 1500, 40 + static_cast<std::uint64_t>(f))});
+    truth.frames.push_back(f);
+    truth.poses.push_back(at);
+    truth.joints.push_back(jt::scored_joints(body, at));
+    truth.floor.push_back(0.0);
+  }
+  ASSERT_FALSE(tracker.valid(truth.poses.back()));  // the data runs past the limit
+  const jt::TrackRun straight = jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kConstantVelocity);
+  const jt::TrackRun within = jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kWithinLimits);
+  EXPECT_GT(straight.summary.start_projected_frames, 0);
+  EXPECT_EQ(within.summary.start_projected_frames, 0);
+  EXPECT_EQ(within.summary.invalid_frames, 0);
+  EXPECT_EQ(within.summary.projected_frames, 0);
+  EXPECT_EQ(straight.summary.invalid_frames, 0);
+}
+
 }  // namespace

@@ -91,6 +91,13 @@ inline constexpr double kFailureDistance = 0.10;  ///< metres (issue 6: a joint 
 enum class Prediction {
   kPrevious,          ///< frame k starts at frame k − 1's result
   kConstantVelocity,  ///< at retract(θ_{k−1}, difference(θ_{k−2}, θ_{k−1})): the last step repeated
+  /// The constant-velocity prediction with, when the tracker enforces limits and frame k − 1's
+  /// limited chain is valid, that chain's share of the velocity shortened (bisection on its
+  /// scale, 8 halvings) so that the chain stays valid: the predicted motion as far as the limits
+  /// allow, instead of a start past them that must be projected (docs/tracking.md). The other
+  /// joints, the root among them, keep their full velocity. Without enforcement, the same as
+  /// kConstantVelocity.
+  kWithinLimits,
 };
 
 /// The tracker's body for a sequence, as `jointlimits track` builds it (docs/tracking.md): the
@@ -110,7 +117,7 @@ struct SequenceBody {
 /// @throws InvalidInputError if truth is given with another frame count, or as Tracker::fit.
 [[nodiscard]] TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& start,
                                       const std::vector<io::CloudFrame>& clouds, const SequenceTruth* truth = nullptr,
-                                      Prediction prediction = Prediction::kConstantVelocity);
+                                      Prediction prediction = Prediction::kWithinLimits);
 
 /// The per-frame CSV (docs/tracking.md): frame, time, points, iterations, milliseconds, cost,
 /// inliers, valid, projected, start_projected, one margin column per limited joint, the angles of the 1- and
