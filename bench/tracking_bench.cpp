@@ -194,8 +194,8 @@ void BM_TrackFrameWithLimits(benchmark::State& state) {
 
 // A sequence folder from `jointlimits stereo-sequence` (clouds.jlpc and subject.json) and a model
 // with shoulder and elbow, run as `jointlimits track` runs them (the subject's dimensions, the
-// soft body with Attachment::kNearestSegment, frame 0 started at its true pose, constant-velocity
-// prediction); argument 1 enforces the limits, 0 only reports them:
+// soft body with Attachment::kNearestSegment, frame 0 started at its true pose, prediction within
+// the limits, the default); argument 1 enforces the limits, 0 only reports them:
 //   JOINTLIMITS_BENCH_SEQUENCE=seq JOINTLIMITS_BENCH_MODEL=model.json jointlimits_bench --benchmark_filter=TrackSequenceFile
 void BM_TrackSequenceFile(benchmark::State& state) {
   const char* folder = std::getenv("JOINTLIMITS_BENCH_SEQUENCE");

@@ -178,8 +178,9 @@ void register_track(CLI::App& app, GlobalOptions& g) {
   cmd->add_flag("--no-project-start", st->no_project_start,
                 "with limits: start each frame from its prediction even when that is invalid, instead of its projection");
   cmd->add_option("--prediction", st->prediction,
-                  "each frame's start: within-limits (the last step repeated, each limited arm's share shortened to stay valid), "
-                  "constant-velocity (the last step repeated) or previous (the last result)")
+                  "each frame's start: within-limits (default: the last step repeated, each limited arm that is valid shortened to "
+                  "stay valid; with --no-limits the same as constant-velocity), constant-velocity (the last step repeated) or previous "
+                  "(the last result)")
       ->check(CLI::IsMember({"within-limits", "constant-velocity", "previous"}));
   cmd->add_option("--root-prior", st->root_prior, "weight of the prior holding the thorax at its predicted pose, per metre and radian (0: none)")
       ->check(CLI::NonNegativeNumber);

@@ -185,8 +185,8 @@ SequenceBody sequence_body(const SequenceTruth& truth, const std::vector<io::Clo
 namespace {
 
 // Prediction::kWithinLimits: the constant-velocity prediction from `before` and `pose`, each
-// limited chain that is valid at `pose` and invalid at the prediction scaled back to the largest
-// valid fraction of its velocity found by bisection.
+// limited chain that is valid at `pose` and invalid at the prediction scaled back to a valid
+// fraction of its velocity, by bisection between 0 (valid) and 1 (invalid).
 kinematics::BodyPose predict_within_limits(const Tracker& tracker, const kinematics::BodyPose& before, const kinematics::BodyPose& pose) {
   const kinematics::Body& body = tracker.body();
   Eigen::VectorXd v = kinematics::difference(body, before, pose);
@@ -225,6 +225,19 @@ kinematics::BodyPose predict_within_limits(const Tracker& tracker, const kinemat
 
 }  // namespace
 
+kinematics::BodyPose predict(const Tracker& tracker, const kinematics::BodyPose& before, const kinematics::BodyPose& last,
+                             Prediction prediction) {
+  kinematics::check_pose(tracker.body(), before);
+  kinematics::check_pose(tracker.body(), last);
+  switch (prediction) {
+    case Prediction::kPrevious: return last;
+    case Prediction::kConstantVelocity:
+      return kinematics::retract(tracker.body(), last, kinematics::difference(tracker.body(), before, last));
+    case Prediction::kWithinLimits: return predict_within_limits(tracker, before, last);
+  }
+  return last;
+}
+
 TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& start, const std::vector<io::CloudFrame>& clouds,
                         const SequenceTruth* truth, Prediction prediction) {
   if (truth != nullptr && truth->frames.size() != clouds.size()) {
@@ -244,12 +257,7 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
     out.time = clouds[f].time;
     out.points = static_cast<int>(clouds[f].points.cols());
     kinematics::BodyPose predicted = pose;
-    if (prediction != Prediction::kPrevious && f >= 2) {
-      const kinematics::BodyPose& before = run.frames[f - 2].fit.pose;
-      predicted = prediction == Prediction::kWithinLimits
-                      ? predict_within_limits(tracker, before, pose)
-                      : kinematics::retract(tracker.body(), pose, kinematics::difference(tracker.body(), before, pose));
-    }
+    if (f >= 2) predicted = predict(tracker, run.frames[f - 2].fit.pose, pose, prediction);
     const auto t0 = std::chrono::steady_clock::now();
     out.fit = tracker.fit(predicted, clouds[f].points);
     out.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();

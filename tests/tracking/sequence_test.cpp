@@ -255,4 +255,70 @@ TEST(TrackingPrediction, WithinLimitsStopsThePredictionAtTheLimit) {
   EXPECT_EQ(straight.summary.invalid_frames, 0);
 }
 
+
+// The prediction within the limits, pose by pose: an arm straightening into its limit is
+// stopped within 1/128 of its step before the limit, while the root, the other joints and an
+// arm moving freely keep the constant-velocity step; without enforcement it is that step.
+TEST(TrackingPrediction, WithinLimitsShortensOnlyTheArmThatWouldLeave) {
+  const auto model = jl::testing::synthetic_arm_model();
+  const jt::Tracker tracker(jt::upper_body_soft_body(), model);
+  const jk::Body& body = tracker.body();
+  const auto joint = [&](jk::BodyPose& p, const char* name) -> jk::JointState& {
+    return p.joints[static_cast<std::size_t>(body.index(name))];
+  };
+  const auto at = [&](const jk::BodyPose& p, const char* name) -> const jk::JointState& {
+    return p.joints[static_cast<std::size_t>(body.index(name))];
+  };
+  constexpr double kDeg = std::numbers::pi / 180.0;
+  jk::BodyPose last = body.neutral_pose();
+  last.root_translation = Eigen::Vector3d(0.0, 1.3, 2.0);
+  for (const char* side : {"right", "left"}) {
+    joint(last, (std::string(side) + "_elbow").c_str()).angles = Eigen::Vector2d(1.2, 0.2);
+    joint(last, (std::string(side) + "_shoulder").c_str()).rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.6, Eigen::Vector3d::UnitZ()));
+  }
+  joint(last, "right_elbow").angles[0] = 10.0 * kDeg;
+  jk::BodyPose before = last;
+  before.root_translation += Eigen::Vector3d(-0.05, 0.0, 0.02);
+  joint(before, "right_elbow").angles[0] = 40.0 * kDeg;  // straightening by 30° a frame
+  joint(before, "left_elbow").angles[0] += 5.0 * kDeg;   // the left arm bends a little
+  joint(before, "left_shoulder").rotation = joint(last, "left_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(0.05, Eigen::Vector3d::UnitX()));
+  joint(before, "right_wrist").angles[0] += 0.1;
+  ASSERT_TRUE(tracker.valid(last));
+
+  const jk::BodyPose plain = jt::predict(tracker, before, last, jt::Prediction::kConstantVelocity);
+  const jk::BodyPose within = jt::predict(tracker, before, last, jt::Prediction::kWithinLimits);
+  ASSERT_FALSE(tracker.valid(plain));  // the right elbow at −20°
+  EXPECT_TRUE(tracker.valid(within));
+  // The right elbow stops part-way, just before its limit.
+  const double a_last = at(last, "right_elbow").angles[0], a_plain = at(plain, "right_elbow").angles[0];
+  const double t = (at(within, "right_elbow").angles[0] - a_last) / (a_plain - a_last);
+  EXPECT_GT(t, 0.0);
+  EXPECT_LT(t, 1.0);
+  jk::BodyPose longer = within;
+  joint(longer, "right_elbow").angles[0] = a_last + (t + 1.0 / 128.0) * (a_plain - a_last);
+  EXPECT_FALSE(tracker.valid(longer));
+  // Everything else moves as the constant-velocity step does.
+  EXPECT_EQ(within.root_translation, plain.root_translation);
+  for (int j = 0; j < body.size(); ++j) {
+    const std::string name = body.joint(j).name;
+    if (name == "right_elbow" || name == "right_shoulder") continue;
+    const jk::JointState& a = within.joints[static_cast<std::size_t>(j)];
+    const jk::JointState& b = plain.joints[static_cast<std::size_t>(j)];
+    EXPECT_TRUE(a.rotation.isApprox(b.rotation, 1e-15)) << name;
+    EXPECT_EQ(a.angles, b.angles) << name;
+  }
+  // The right shoulder did not move between the two frames: it stays.
+  EXPECT_TRUE(at(within, "right_shoulder").rotation.isApprox(at(last, "right_shoulder").rotation, 1e-15));
+  // The left arm moved freely: it keeps its whole step (checked above), which is not zero.
+  EXPECT_FALSE(at(within, "left_shoulder").rotation.isApprox(at(last, "left_shoulder").rotation, 1e-6));
+  // The previous result, and without enforcement the plain step.
+  const jk::BodyPose previous = jt::predict(tracker, before, last, jt::Prediction::kPrevious);
+  EXPECT_EQ(at(previous, "right_elbow").angles, at(last, "right_elbow").angles);
+  jt::TrackerParams free_params;
+  free_params.enforce_limits = false;
+  const jt::Tracker free(jt::upper_body_soft_body(), model, free_params);
+  const jk::BodyPose unlimited = jt::predict(free, before, last, jt::Prediction::kWithinLimits);
+  EXPECT_EQ(at(unlimited, "right_elbow").angles, at(plain, "right_elbow").angles);
+}
+
 }  // namespace

@@ -87,18 +87,27 @@ struct TrackRun {
 
 inline constexpr double kFailureDistance = 0.10;  ///< metres (issue 6: a joint more than 10 cm off)
 
-/// How a frame's start pose is predicted from the previous results.
+/// How a frame's start pose is predicted from the previous results (frame 1 always starts at
+/// frame 0's result: there is no velocity yet).
 enum class Prediction {
   kPrevious,          ///< frame k starts at frame k − 1's result
   kConstantVelocity,  ///< at retract(θ_{k−1}, difference(θ_{k−2}, θ_{k−1})): the last step repeated
-  /// The constant-velocity prediction with, when the tracker enforces limits and frame k − 1's
-  /// limited chain is valid, that chain's share of the velocity shortened (bisection on its
-  /// scale, 8 halvings) so that the chain stays valid: the predicted motion as far as the limits
-  /// allow, instead of a start past them that must be projected (docs/tracking.md). The other
-  /// joints, the root among them, keep their full velocity. Without enforcement, the same as
-  /// kConstantVelocity.
+  /// The constant-velocity prediction, except that each limited chain (an arm: its limited
+  /// joints, the shoulder and elbow, not an unlimited wrist) that is valid at θ_{k−1} and
+  /// invalid at the constant-velocity prediction gets its joints' share of the velocity scaled
+  /// down, by 8 bisections on the scale, to a valid fraction within 1/256 of where the chain
+  /// leaves its valid set. The predicted motion as far as the limits allow, instead of a start
+  /// past them that must be projected (docs/tracking.md). The other joints, the root among them,
+  /// keep their full velocity; a chain already invalid at θ_{k−1} keeps its own. Without
+  /// enforcement (TrackerParams::enforce_limits false), the same as kConstantVelocity.
   kWithinLimits,
 };
+
+/// The start pose of a frame from the two results before it (`before` = θ_{k−2}, `last` =
+/// θ_{k−1}) under `prediction` (track_sequence's rule for frames k ≥ 2).
+/// @throws InvalidInputError if a pose does not fit the tracker's body.
+[[nodiscard]] kinematics::BodyPose predict(const Tracker& tracker, const kinematics::BodyPose& before, const kinematics::BodyPose& last,
+                                           Prediction prediction);
 
 /// The tracker's body for a sequence, as `jointlimits track` builds it (docs/tracking.md): the
 /// upper body of the truth's dimensions, each point explained by its nearest segment
