@@ -259,6 +259,11 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
   place(pose);
   evaluate();
   std::vector<solver::Task> levels, correction;
+  // A step scaled down to at most solver.max_step (|Δθ|₂).
+  auto capped = [&](const VectorXd& step) -> VectorXd {
+    const double norm = step.norm();
+    return norm > p.solver.max_step ? VectorXd(step * (p.solver.max_step / norm)) : step;
+  };
   // Up to `iterations` steps from `pose` (placed and evaluated).
   auto iterate = [&](int iterations) {
     for (int it = 0; it < iterations; ++it) {
@@ -283,9 +288,7 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
       }
       const solver::StepResult step = solver::step(levels, n, p.solver, p.rule);
       if (step.delta.size() != n) break;
-      VectorXd delta = step.delta;
-      const double norm = delta.norm();
-      if (norm > p.solver.max_step) delta *= p.solver.max_step / norm;
+      VectorXd delta = capped(step.delta);
       if (delta.norm() < p.step_tolerance) break;
       // A trial may leave the limits no more violated than the pose is; a valid pose (g ≥ 0 on
       // every row) stays exactly valid, as FrameFit::valid counts it.
@@ -305,10 +308,7 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
           m.limit_levels(trial, correction);
           const solver::StepResult back = solver::step(correction, n, p.solver, p.rule);
           if (back.delta.size() != n || !back.delta.allFinite()) break;
-          VectorXd back_delta = back.delta;
-          const double back_norm = back_delta.norm();
-          if (back_norm > p.solver.max_step) back_delta *= p.solver.max_step / back_norm;
-          trial = kinematics::retract(body, trial, back_delta);
+          trial = kinematics::retract(body, trial, capped(back.delta));
           trial_violation = worst_violation(trial);
         }
         place(trial);

@@ -75,6 +75,16 @@ jk::BodyPose perturbed(const jk::Body& body, const jk::BodyPose& pose, double an
   return jk::retract(body, pose, delta);
 }
 
+// `pose` with every invalid arm projected onto its limit (a valid pose with a limit active): a
+// tracker that takes no step projects its start (TrackerParams::project_start).
+jk::BodyPose projected_onto_limits(const std::shared_ptr<const jl::limits::JointLimitModel>& model, const jk::BodyPose& pose) {
+  jt::TrackerParams p;
+  p.max_iterations = 0;
+  p.refit_iterations = 0;
+  const jt::Tracker projector(jt::upper_body_soft_body(), model, p);
+  return projector.fit(pose, Eigen::Matrix3Xd::Zero(3, 0)).pose;
+}
+
 // The unconstrained tracker with a generous iteration budget (the tests start far from the truth).
 jt::TrackerParams unconstrained() {
   jt::TrackerParams p;
@@ -209,12 +219,7 @@ TEST(Tracker, LineSearchCorrectionSlidesAlongACurvedLimit) {
     state(body, target, "right_shoulder").rotation =
         state(body, target, "right_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(20.0 * kDeg, Eigen::Vector3d::UnitY()));
     // The start: the invalid arm projected onto the boundary (a valid pose, a limit active).
-    jt::TrackerParams project_only = corrected;
-    project_only.max_iterations = 0;
-    project_only.project_start = true;
-    project_only.refit_iterations = 0;
-    const jt::Tracker projector(jt::upper_body_soft_body(), model, project_only);
-    const jk::BodyPose boundary = projector.fit(start, jt::skin_points(a.soft_body(), start, 500, seed)).pose;
+    const jk::BodyPose boundary = projected_onto_limits(model, start);
     if (!a.valid(boundary)) continue;
     const Eigen::Matrix3Xd points = jt::skin_points(a.soft_body(), target, 2000, seed);
     const jt::FrameFit fa = a.fit(boundary, points);
@@ -240,19 +245,15 @@ TEST(Tracker, AnInvalidStartIsProjectedAndTheFitStaysValid) {
   without.project_start = false;
   without.max_iterations = 1;  // too few to reach the valid set by steps
   without.refit_iterations = 0;
-  jt::TrackerParams project_only = with;
-  project_only.max_iterations = 0;
-  project_only.refit_iterations = 0;
   const jt::Tracker a(jt::upper_body_soft_body(), model, with);
   const jt::Tracker b(jt::upper_body_soft_body(), model, without);
-  const jt::Tracker projector(jt::upper_body_soft_body(), model, project_only);
   const jk::Body& body = a.body();
   int cases = 0, ended_projected = 0;
   for (std::uint64_t seed = 41; seed <= 46; ++seed) {
     // The truth: a straight right elbow on the limit (a hyper-extended arm projected onto it).
     jk::BodyPose impossible = valid_pose(body, seed);
     state(body, impossible, "right_elbow").angles[0] = -30.0 * kDeg;
-    const jk::BodyPose truth = projector.fit(impossible, Eigen::Matrix3Xd::Zero(3, 0)).pose;
+    const jk::BodyPose truth = projected_onto_limits(model, impossible);
     if (!a.valid(truth)) continue;
     // The start: 10° further, past the limit.
     jk::BodyPose start = truth;
