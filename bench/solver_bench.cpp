@@ -30,8 +30,10 @@ std::vector<std::vector<jl::limits::JointPose>> uniform_arm_poses(std::size_t n,
   return out;
 }
 
-// Projects the 10,000 poses in turn; reports per projection of an invalid pose.
-void project_all(benchmark::State& state, const jl::limits::JointLimitModel& model, jl::solver::StepRule rule, bool refine) {
+// Projects the 10,000 poses in turn (or the first `first` of them, `repeats` times over);
+// reports per projection of an invalid pose.
+void project_all(benchmark::State& state, const jl::limits::JointLimitModel& model, jl::solver::StepRule rule, bool refine,
+                 std::size_t first = 10000, int repeats = 1) {
   static const auto poses = uniform_arm_poses(10000, 42);
   jl::solver::ProjectionParams params;
   params.rule = rule;
@@ -42,7 +44,9 @@ void project_all(benchmark::State& state, const jl::limits::JointLimitModel& mod
   for (auto _ : state) {
     invalid = made = iterations = converged = 0;
     moved = largest = 0.0;
-    for (const auto& p : poses) {
+    for (int rep = 0; rep < repeats; ++rep) {
+    for (std::size_t i = 0; i < first; ++i) {
+      const auto& p = poses[i];
       const auto r = proj.project(p);
       if (r.was_valid) continue;
       ++invalid;
@@ -52,6 +56,7 @@ void project_all(benchmark::State& state, const jl::limits::JointLimitModel& mod
       const double m = std::hypot(r.moved[0], r.moved[1]);
       moved += m;
       largest = std::max(largest, m);
+    }
     }
   }
   constexpr double kDeg = 180.0 / std::numbers::pi;
@@ -77,6 +82,11 @@ const jl::limits::JointLimitModel& synthetic_model() {
 
 void BM_ProjectUniformSynthetic(benchmark::State& state) {
   project_all(state, synthetic_model(), jl::solver::StepRule::kPriority, true);
+}
+// The first 10 poses, 1,000 times over: what a projection costs when the model data it reads stays
+// in the core's caches. The difference from BM_ProjectUniformSynthetic is the memory's share.
+void BM_ProjectUniformSyntheticCacheResident(benchmark::State& state) {
+  project_all(state, synthetic_model(), jl::solver::StepRule::kPriority, true, 10, 1000);
 }
 void BM_ProjectUniformSyntheticSimpleStep(benchmark::State& state) {
   project_all(state, synthetic_model(), jl::solver::StepRule::kSimple, true);
@@ -112,6 +122,7 @@ void BM_ProjectUniformModelFile(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_ProjectUniformSynthetic)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_ProjectUniformSyntheticCacheResident)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectUniformSyntheticSimpleStep)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectUniformSyntheticSeedOnly)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectUniformModelFile)->Unit(benchmark::kMillisecond)->Iterations(2);

@@ -8,7 +8,7 @@
 
 namespace jointlimits::rotation {
 
-Eigen::Quaterniond canonicalize(const Eigen::Quaterniond& q) {
+Eigen::Quaterniond detail::canonicalize_general(const Eigen::Quaterniond& q) {
   const Eigen::Vector4d c = q.coeffs();
   if (!c.allFinite()) throw InvalidInputError("canonicalize: quaternion has a non-finite component");
   // Plain norm when the squared norm is comfortably representable (every practical input);

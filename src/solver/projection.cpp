@@ -8,6 +8,7 @@
 
 #include <nanoflann.hpp>
 
+#include "../core/inline_vector.hpp"
 #include "jointlimits/core/error.hpp"
 #include "jointlimits/core/parallel.hpp"
 #include "jointlimits/limits/check.hpp"
@@ -41,19 +42,23 @@ class CentreIndex {
         cloud_.data.push_back(v.center[1]);
       }
     }
-    if (cloud_.dims > 0 && !cloud_.data.empty()) {
-      tree_ = std::make_unique<Tree>(cloud_.dims, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(8));
-      tree_->buildIndex();
+    if (cloud_.data.empty()) return;
+    if (cloud_.dims == 4) {
+      tree4_ = std::make_unique<Tree<4>>(4, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(8));
+      tree4_->buildIndex();
+    } else if (cloud_.dims == 2) {
+      tree2_ = std::make_unique<Tree<2>>(2, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(8));
+      tree2_->buildIndex();
     }
   }
 
-  [[nodiscard]] bool empty() const { return tree_ == nullptr; }
+  [[nodiscard]] bool empty() const { return tree4_ == nullptr && tree2_ == nullptr; }
   [[nodiscard]] std::size_t size() const { return cloud_.kdtree_get_point_count(); }
 
   // Up to k nearest centres to a pose, as poses of the joint.
   void nearest(const JointPose& p, std::size_t k, std::vector<JointPose>& out) const {
     out.clear();
-    if (tree_ == nullptr) return;
+    if (empty()) return;
     k = std::min(k, size());
     double query[4] = {0, 0, 0, 0};
     if (cloud_.dims == 4) {
@@ -63,11 +68,17 @@ class CentreIndex {
       query[0] = p.angles[0];
       query[1] = p.angles[1];
     }
-    std::vector<std::size_t> idx(k);
-    std::vector<double> d2(k);
+    core::InlineVector<std::size_t, 64> idx;
+    core::InlineVector<double, 64> d2;
+    idx.resize(k);
+    d2.resize(k);
     nanoflann::KNNResultSet<double> result(k);
     result.init(idx.data(), d2.data());
-    tree_->findNeighbors(result, query, nanoflann::SearchParams(32));
+    if (tree4_ != nullptr) {
+      tree4_->findNeighbors(result, query, nanoflann::SearchParams(32));
+    } else {
+      tree2_->findNeighbors(result, query, nanoflann::SearchParams(32));
+    }
     for (std::size_t i = 0; i < result.size(); ++i) out.push_back(centre(idx[i], p.dof));
   }
 
@@ -90,9 +101,13 @@ class CentreIndex {
       return false;
     }
   };
-  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, -1>;
+  // The dimension fixed at compile time: nanoflann then unrolls its distance loops (about a fifth
+  // fewer instructions per projection than a run-time dimension; docs/solver.md).
+  template <int Dims>
+  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, Dims>;
   Cloud cloud_;
-  std::unique_ptr<Tree> tree_;
+  std::unique_ptr<Tree<4>> tree4_;  // 3 DOF
+  std::unique_ptr<Tree<2>> tree2_;  // 2 DOF
 };
 
 
@@ -199,12 +214,11 @@ struct Projector::Impl {
       const auto want = static_cast<std::size_t>(params.seed_candidates);
       // The first `want` valid candidates, in order.
       auto keep_valid = [&](std::vector<JointPose>& c) {
-        std::vector<JointPose> ok;
-        for (const JointPose& p : c) {
-          if (valid_at(p)) ok.push_back(p);
-          if (ok.size() >= want) break;
+        std::size_t kept = 0;
+        for (std::size_t i = 0; i < c.size() && kept < want; ++i) {
+          if (valid_at(c[i])) c[kept++] = c[i];
         }
-        c = std::move(ok);
+        c.resize(kept);
       };
       // A coupled child: first the centres of the keyframe that holds at the parent's pose
       // (inside its conditioned field where that keyframe dominates the blend), nearest first.
@@ -389,12 +403,12 @@ struct Projector::Impl {
           }
         }
       }
-      const StepResult step = solver::step(levels, n, sp, params.rule);
+      StepResult step = solver::step(levels, n, sp, params.rule);
       if (step.delta.size() != n || !step.delta.allFinite()) {
         out.outcome = Outcome::kInvalidInput;
         break;
       }
-      Eigen::VectorXd delta = step.delta;
+      Eigen::VectorXd delta = std::move(step.delta);
       const double norm = delta.norm();
       if (norm > sp.max_step) delta *= sp.max_step / norm;
       if (delta.norm() < sp.step_tolerance) {

@@ -21,6 +21,8 @@
 #include <type_traits>
 #include <utility>
 
+#include "../core/inline_vector.hpp"
+
 namespace jointlimits::solver {
 namespace {
 
@@ -54,8 +56,28 @@ auto mul(const A& a, const B& b) {
   }
 }
 
-/// Per level, per row of an inequality level: 1 when the row is active (empty for equality levels).
-using Clamped = std::vector<std::vector<char>>;
+/// The levels of one step, highest first. (This bookkeeping and the step's others live inside
+/// their containers for up to 8 levels: core::InlineVector.)
+using Levels = core::InlineVector<const Task*, 8>;
+
+/// Per level, per row of an inequality level: 1 when the row is active (no rows for equality
+/// levels). One flat array; level i's rows are flags[offset[i] .. offset[i + 1]).
+class Clamped {
+ public:
+  explicit Clamped(const Levels& levels) {
+    offset_.push_back(0);
+    for (const Task* t : levels) offset_.push_back(offset_.back() + (t->kind == TaskKind::kInequality ? static_cast<std::size_t>(t->error.size()) : 0));
+    flags_.assign(offset_.back(), 0);
+  }
+  [[nodiscard]] std::span<char> operator[](std::size_t level) { return {flags_.data() + offset_[level], offset_[level + 1] - offset_[level]}; }
+  [[nodiscard]] std::span<const char> operator[](std::size_t level) const {
+    return {flags_.data() + offset_[level], offset_[level + 1] - offset_[level]};
+  }
+
+ private:
+  core::InlineVector<char, 32> flags_;
+  core::InlineVector<std::size_t, 9> offset_;
+};
 
 bool params_finite(const SolverParams& p) {
   return std::isfinite(p.singular_region) && std::isfinite(p.max_damping) && std::isfinite(p.min_damping) &&
@@ -68,14 +90,13 @@ bool well_formed(const Task& t, int n) {
          t.error.allFinite();
 }
 
-bool well_formed(const std::vector<const Task*>& levels, int n, const SolverParams& p) {
+bool well_formed(const Levels& levels, int n, const SolverParams& p) {
   if (n < 0 || !params_finite(p)) return false;
   return std::all_of(levels.begin(), levels.end(), [n](const Task* t) { return well_formed(*t, n); });
 }
 
-std::vector<const Task*> pointers(std::span<const Task> levels) {
-  std::vector<const Task*> out;
-  out.reserve(levels.size());
+Levels pointers(std::span<const Task> levels) {
+  Levels out;
   for (const Task& t : levels) out.push_back(&t);
   return out;
 }
@@ -90,7 +111,7 @@ struct ActiveRows {
 /// Equality: every row, target e. Inequality: the rows the clamping loop activated, target
 /// inequality_target − g.
 template <int Max>
-ActiveRows<Max> select_rows(const Task& t, const SolverParams& p, const std::vector<char>& clamped) {
+ActiveRows<Max> select_rows(const Task& t, const SolverParams& p, std::span<const char> clamped) {
   if (t.kind == TaskKind::kEquality) return {t.jacobian, t.error};
   const Index m = t.error.size();
   auto taken = [&](Index r) { return clamped[static_cast<std::size_t>(r)] != 0; };
@@ -428,9 +449,9 @@ StepResult checked(StepResult step) {
 /// (RᵀR = JᵀJ: J P and R P have the same singular values and right vectors.)
 struct Compressed {
   std::vector<Task> storage;  // the compressed copies (reserved: pointers into it stay valid)
-  std::vector<const Task*> levels;
-  std::vector<double> tail2;  // per level: |t|², 0 when not compressed
-  std::vector<int> rows;      // per level: the original row count
+  Levels levels;
+  core::InlineVector<double, 8> tail2;  // per level: |t|², 0 when not compressed
+  core::InlineVector<int, 8> rows;      // per level: the original row count
 };
 
 /// The Gram way of compressing a tall level J (m × n): with G = JᵀJ over J's nonzero columns
@@ -464,13 +485,12 @@ bool compress_by_gram(const Task& t, Task& c, double& tail2) {
   return true;
 }
 
-Compressed compress(const std::vector<const Task*>& levels, int n) {
+Compressed compress(const Levels& levels, int n) {
   Compressed out;
   const auto tall = [n](const Task* t) { return t->kind == TaskKind::kEquality && t->jacobian.rows() > n && n > 0; };
   if (std::any_of(levels.begin(), levels.end(), tall)) out.storage.reserve(levels.size());
   out.levels = levels;
   out.tail2.assign(levels.size(), 0.0);
-  out.rows.reserve(levels.size());
   for (std::size_t i = 0; i < levels.size(); ++i) {
     const Task& t = *levels[i];
     out.rows.push_back(static_cast<int>(t.jacobian.rows()));
@@ -574,7 +594,7 @@ template <int Max>
 struct PriorityPass {
   typename Dense<Max>::Vec delta;
   typename Dense<Max>::Mat basis;
-  std::vector<LevelReport> levels;  // empty: a non-finite result
+  core::InlineVector<LevelReport, 8> levels;  // empty: a non-finite result
   typename Dense<Max>::Mat gram;
   int gram_level = -1;
 };
@@ -588,27 +608,35 @@ template <int Max>
 PriorityPass<Max> priority_pass(const Compressed& c, int n, const SolverParams& p, const Clamped& clamped) {
   using Mat = typename Dense<Max>::Mat;
   using Vec = typename Dense<Max>::Vec;
-  const std::vector<const Task*>& levels = c.levels;
+  const Levels& levels = c.levels;
   PriorityPass<Max> out;
   out.delta = Vec::Zero(n);
   out.basis = Mat::Identity(n, n);
   Vec& delta = out.delta;
   Mat& basis = out.basis;
-  out.levels.reserve(levels.size());
+  // Until a level has moved, Δθ is 0 and N is I: the products with them are skipped (they
+  // would give the same values).
+  bool moved = false;
+  bool identity = true;
   for (std::size_t i = 0; i < levels.size(); ++i) {
     const ActiveRows<Max> rows = select_rows<Max>(*levels[i], p, clamped[i]);
     LevelReport rep;
     rep.active_rows = levels[i]->kind == TaskKind::kEquality ? c.rows[i] : static_cast<int>(rows.jacobian.rows());
     if (rows.jacobian.rows() > 0) {
       if (basis.cols() > 0) {
-        const Mat b = mul<Max>(rows.jacobian, basis);
-        const Vec r = rows.target - mul<Max>(rows.jacobian, delta);
+        const Mat b = identity ? rows.jacobian : Mat(mul<Max>(rows.jacobian, basis));
+        const Vec r = moved ? Vec(rows.target - mul<Max>(rows.jacobian, delta)) : rows.target;
         Vec x;
         double l2 = 0.0;
         if (i + 1 == levels.size() && cholesky_lowest<Max>(b, r, p, x, l2, out.gram)) {
           rep.rank = static_cast<int>(b.cols());
           rep.damping = std::sqrt(l2);
-          delta += mul<Max>(basis, x);
+          if (identity) {
+            delta += x;
+          } else {
+            delta += mul<Max>(basis, x);
+          }
+          moved = true;
           basis.resize(n, 0);
           out.gram_level = static_cast<int>(i);
         } else {
@@ -618,8 +646,14 @@ PriorityPass<Max> priority_pass(const Compressed& c, int n, const SolverParams& 
             rep.sigma_min = a.sigma()(a.rank() - 1);
             l2 = damping_squared(rep.sigma_min, p);
             rep.damping = std::sqrt(l2);
-            delta += mul<Max>(basis, a.apply_pinv(r, l2));
+            if (identity) {
+              delta += a.apply_pinv(r, l2);
+            } else {
+              delta += mul<Max>(basis, a.apply_pinv(r, l2));
+            }
+            moved = true;
             basis = a.times_complement(basis);
+            identity = false;
           }
         }
       }
@@ -646,7 +680,7 @@ StepResult finish(PriorityPass<Max>&& pass, bool diagnostics) {
     out.projector = projector_of(pass.basis);
   }
   out.delta = pass.delta;
-  out.levels = std::move(pass.levels);
+  out.levels.assign(pass.levels.begin(), pass.levels.end());
   return checked(std::move(out));
 }
 
@@ -696,11 +730,8 @@ StepResult simple_pass(const ActiveRows<Max>& c, const ActiveRows<Max>& d, int d
 /// not held needlessly. Rows are only ever added: at most (number of inequality rows + 1) passes,
 /// and one pass when no inequality is in the way.
 template <class Pass>
-auto clamped_step(const std::vector<const Task*>& levels, const SolverParams& p, Pass&& pass) {
-  Clamped clamped(levels.size());
-  for (std::size_t i = 0; i < levels.size(); ++i) {
-    if (levels[i]->kind == TaskKind::kInequality) clamped[i].assign(static_cast<std::size_t>(levels[i]->error.size()), 0);
-  }
+auto clamped_step(const Levels& levels, const SolverParams& p, Pass&& pass) {
+  Clamped clamped(levels);
   for (;;) {
     auto step = pass(clamped);
     if (step.levels.empty()) return step;  // no levels, or a non-finite result
@@ -726,7 +757,7 @@ auto clamped_step(const std::vector<const Task*>& levels, const SolverParams& p,
 
 /// Whether every matrix of a step on these (compressed) levels fits Dense<kSmall>: n, each
 /// level's rows and, for the simple rule, the rows of every level but the last stacked together.
-bool fits_small(const std::vector<const Task*>& levels, int n, bool stacked) {
+bool fits_small(const Levels& levels, int n, bool stacked) {
   if (n > kSmall) return false;
   Index constraint_rows = 0;
   for (std::size_t i = 0; i < levels.size(); ++i) {
@@ -739,12 +770,12 @@ bool fits_small(const std::vector<const Task*>& levels, int n, bool stacked) {
 /// step(std::integral_constant<int, Max>{}) with Max = kSmall when the step fits (fits_small),
 /// else Max = Eigen::Dynamic: the one place that picks the matrices' capacity.
 template <class Step>
-StepResult with_capacity(const std::vector<const Task*>& levels, int n, bool stacked, Step&& step) {
+StepResult with_capacity(const Levels& levels, int n, bool stacked, Step&& step) {
   return fits_small(levels, n, stacked) ? step(std::integral_constant<int, kSmall>{})
                                         : step(std::integral_constant<int, Eigen::Dynamic>{});
 }
 
-StepResult priority_checked(const std::vector<const Task*>& levels, int n, const SolverParams& p) {
+StepResult priority_checked(const Levels& levels, int n, const SolverParams& p) {
   if (levels.empty()) return {VectorXd::Zero(n), {}, p.diagnostics ? MatrixXd::Identity(n, n) : MatrixXd()};
   const Compressed c = compress(levels, n);
   return with_capacity(c.levels, n, false, [&](auto max) {
@@ -758,7 +789,7 @@ StepResult priority_checked(const std::vector<const Task*>& levels, int n, const
 template <int Max>
 StepResult stacked_simple_compressed(const Compressed& cd, int n, const SolverParams& p) {
   return clamped_step(cd.levels, p, [&](const Clamped& clamped) {
-    const std::vector<const Task*>& levels = cd.levels;
+    const Levels& levels = cd.levels;
     std::vector<ActiveRows<Max>> parts;
     Index m = 0;
     for (std::size_t i = 0; i + 1 < levels.size(); ++i) {
@@ -772,11 +803,11 @@ StepResult stacked_simple_compressed(const Compressed& cd, int n, const SolverPa
       c.target.segment(k, part.target.size()) = part.target;
       k += part.target.size();
     }
-    return simple_pass<Max>(c, select_rows<Max>(*levels.back(), p, clamped.back()), cd.rows.back(), cd.tail2.back(), n, p);
+    return simple_pass<Max>(c, select_rows<Max>(*levels.back(), p, clamped[levels.size() - 1]), cd.rows.back(), cd.tail2.back(), n, p);
   });
 }
 
-StepResult stacked_simple_checked(const std::vector<const Task*>& levels, int n, const SolverParams& p) {
+StepResult stacked_simple_checked(const Levels& levels, int n, const SolverParams& p) {
   if (levels.empty()) return priority_checked(levels, n, p);
   const Compressed cd = compress(levels, n);
   return with_capacity(cd.levels, n, true, [&](auto max) { return stacked_simple_compressed<decltype(max)::value>(cd, n, p); });
@@ -810,13 +841,15 @@ std::vector<double> unmet_of(const std::vector<Task>& levels) {
 }  // namespace
 
 StepResult priority_step(std::span<const Task> levels, int n, const SolverParams& params) {
-  const std::vector<const Task*> ptrs = pointers(levels);
+  const Levels ptrs = pointers(levels);
   if (!well_formed(ptrs, n, params)) return {};
   return priority_checked(ptrs, n, params);
 }
 
 StepResult simple_step(const Task& constraint, const Task& data, int n, const SolverParams& params) {
-  const std::vector<const Task*> ptrs{&constraint, &data};
+  Levels ptrs;
+  ptrs.push_back(&constraint);
+  ptrs.push_back(&data);
   if (!well_formed(ptrs, n, params)) return {};
   const Compressed cd = compress(ptrs, n);
   return with_capacity(cd.levels, n, false, [&](auto max) {
@@ -830,7 +863,7 @@ StepResult simple_step(const Task& constraint, const Task& data, int n, const So
 
 StepResult step(std::span<const Task> levels, int n, const SolverParams& params, StepRule rule) {
   if (rule == StepRule::kPriority) return priority_step(levels, n, params);
-  const std::vector<const Task*> ptrs = pointers(levels);
+  const Levels ptrs = pointers(levels);
   if (!well_formed(ptrs, n, params)) return {};
   return stacked_simple_checked(ptrs, n, params);
 }
@@ -866,7 +899,7 @@ SolveResult solve(const Problem& problem, const SolverParams& params, StepRule r
   const std::size_t count = levels.size();
   const double cap = std::max(0.0, params.max_step);
   for (;;) {
-    std::vector<const Task*> ptrs = pointers(levels);
+    Levels ptrs = pointers(levels);
     if (!well_formed(ptrs, n, params)) return out;
     StepResult step = rule == StepRule::kSimple ? stacked_simple_checked(ptrs, n, params)
                                                 : priority_checked(ptrs, n, params);

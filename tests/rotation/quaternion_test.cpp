@@ -101,6 +101,33 @@ TEST(QuaternionCanonicalize, HostileFixturesAreUnitNonNegativeAndSignInvariant) 
   }
 }
 
+// canonicalize() answers the common case inline and hands the rest to
+// detail::canonicalize_general: the two must agree bit for bit wherever the inline path answers,
+// and the inline function must equal the general one everywhere (w = 0, tiny, huge, random).
+TEST(QuaternionCanonicalize, InlinePathGivesTheGeneralPathsBits) {
+  std::vector<Eigen::Quaterniond> qs = hostile_quaternions();
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> g(0.0, 1.0);
+  std::uniform_real_distribution<double> e(-30.0, 30.0);
+  for (int i = 0; i < 2000; ++i) {
+    const double s = std::pow(10.0, e(rng));  // norms from 1e-30 to 1e30
+    qs.emplace_back(s * g(rng), s * g(rng), s * g(rng), s * g(rng));
+  }
+  qs.emplace_back(0.0, -1e-7, 2e-7, 0.0);   // w = 0, first non-zero negative
+  qs.emplace_back(-0.0, 0.0, 0.0, -3.0);  // w = −0
+  qs.emplace_back(1e-320, 1.0, 0.0, 0.0);   // w underflows to 0 when normalised
+  for (const Eigen::Quaterniond& q : qs) {
+    const double n2 = q.coeffs().squaredNorm();
+    if (!q.coeffs().allFinite() || !(n2 >= 1e-24)) continue;  // the errors (ThrowsOnZeroOrNonFinite)
+    const Eigen::Quaterniond a = rot::canonicalize(q);
+    const Eigen::Quaterniond b = rot::detail::canonicalize_general(q);
+    for (int k = 0; k < 4; ++k) {
+      EXPECT_EQ(a.coeffs()[k], b.coeffs()[k]) << "component " << k << " of (" << q.w() << ", " << q.x() << ", " << q.y() << ", " << q.z() << ")";
+      EXPECT_EQ(std::signbit(a.coeffs()[k]), std::signbit(b.coeffs()[k])) << "component " << k;
+    }
+  }
+}
+
 TEST(QuaternionCanonicalize, SpecificValues) {
   EXPECT_EQ(rot::to_wxyz(rot::canonicalize(Eigen::Quaterniond(-1, 0, 0, 0))),
             Eigen::Vector4d(1, 0, 0, 0));
