@@ -46,9 +46,11 @@ class CentreIndex {
     if (cloud_.dims == 4) {
       tree4_ = std::make_unique<Tree<4>>(4, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(8));
       tree4_->buildIndex();
+      leaves_contiguous(*tree4_);
     } else if (cloud_.dims == 2) {
       tree2_ = std::make_unique<Tree<2>>(2, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(8));
       tree2_->buildIndex();
+      leaves_contiguous(*tree2_);
     }
   }
 
@@ -103,6 +105,21 @@ class CentreIndex {
   };
   // The dimension fixed at compile time: nanoflann then unrolls its distance loops (about a fifth
   // fewer instructions per projection than a run-time dimension; docs/solver.md).
+  // The points stored in the tree's own order (its index array vAcc, which each leaf reads a range
+  // of), and that array made the identity: a leaf's points are then next to each other in memory
+  // instead of scattered over the cloud. The tree, the distances and the order in which a search
+  // meets the points are unchanged, so are the results; a search misses the cache less
+  // (docs/solver.md).
+  template <class T>
+  void leaves_contiguous(T& tree) {
+    const auto d = static_cast<std::size_t>(cloud_.dims);
+    std::vector<double> ordered(cloud_.data.size());
+    for (std::size_t i = 0; i < tree.vAcc.size(); ++i) {
+      std::copy_n(cloud_.data.begin() + static_cast<std::ptrdiff_t>(tree.vAcc[i] * d), d, ordered.begin() + static_cast<std::ptrdiff_t>(i * d));
+      tree.vAcc[i] = i;
+    }
+    cloud_.data.swap(ordered);
+  }
   template <int Dims>
   using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, Dims>;
   Cloud cloud_;
