@@ -45,18 +45,17 @@ void project_all(benchmark::State& state, const jl::limits::JointLimitModel& mod
     invalid = made = iterations = converged = 0;
     moved = largest = 0.0;
     for (int rep = 0; rep < repeats; ++rep) {
-    for (std::size_t i = 0; i < first; ++i) {
-      const auto& p = poses[i];
-      const auto r = proj.project(p);
-      if (r.was_valid) continue;
-      ++invalid;
-      made += r.made_valid ? 1 : 0;
-      iterations += r.iterations;
-      converged += r.outcome == jl::solver::Outcome::kConverged ? 1 : 0;
-      const double m = std::hypot(r.moved[0], r.moved[1]);
-      moved += m;
-      largest = std::max(largest, m);
-    }
+      for (std::size_t i = 0; i < first; ++i) {
+        const auto r = proj.project(poses[i]);
+        if (r.was_valid) continue;
+        ++invalid;
+        made += r.made_valid ? 1 : 0;
+        iterations += r.iterations;
+        converged += r.outcome == jl::solver::Outcome::kConverged ? 1 : 0;
+        const double m = std::hypot(r.moved[0], r.moved[1]);
+        moved += m;
+        largest = std::max(largest, m);
+      }
     }
   }
   constexpr double kDeg = 180.0 / std::numbers::pi;

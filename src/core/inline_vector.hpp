@@ -20,6 +20,23 @@ class InlineVector {
  public:
   InlineVector() = default;
   InlineVector(std::size_t n, const T& value) { assign(n, value); }
+  InlineVector(const InlineVector&) = default;
+  InlineVector& operator=(const InlineVector&) = default;
+  /// A moved-from vector is empty (and usable), as a moved-from std::vector.
+  InlineVector(InlineVector&& other) noexcept : local_(other.local_), heap_(std::move(other.heap_)), size_(other.size_) {
+    other.heap_.clear();
+    other.size_ = 0;
+  }
+  InlineVector& operator=(InlineVector&& other) noexcept {
+    if (this != &other) {
+      local_ = other.local_;
+      heap_ = std::move(other.heap_);
+      size_ = other.size_;
+      other.heap_.clear();
+      other.size_ = 0;
+    }
+    return *this;
+  }
 
   [[nodiscard]] std::size_t size() const { return size_; }
   [[nodiscard]] bool empty() const { return size_ == 0; }
@@ -38,8 +55,9 @@ class InlineVector {
 
   /// n copies of value.
   void assign(std::size_t n, const T& value) {
+    const T copy = value;  // value may refer to an element that grow() moves
     grow(n);
-    std::fill(data(), data() + n, value);
+    std::fill(data(), data() + n, copy);
     size_ = n;
   }
 

@@ -10,6 +10,7 @@
 #include "jointlimits/core/error.hpp"
 #include "jointlimits/rotation/quaternion.hpp"
 #include "learn_limit.hpp"
+#include "../rotation/canonicalize_inline.hpp"
 
 namespace jointlimits::limits {
 namespace {
@@ -382,7 +383,7 @@ void Coupling::blend(const JointPose& parent, const JointPose& child, const Join
   Eigen::Quaterniond qc = Eigen::Quaterniond::Identity();
   Eigen::Vector3d x;
   if (parent_dof_ == 3) {
-    qc = rotation::canonicalize(parent.rotation);
+    qc = rotation::detail::canonicalize_inline(parent.rotation);
     x = qc.vec();
   } else {
     x = parent.point();
@@ -460,7 +461,7 @@ void Coupling::blend(const JointPose& parent, const JointPose& child, const Join
     if constexpr (kGradient) out.child.gradient.head<2>() = g;
     if (own != nullptr && own->as_field2() != nullptr) out.own = own->from_sample(own_sample);
   } else if (root.kind() == JointKind::kQuaternionField) {
-    const Eigen::Quaterniond qch = rotation::canonicalize(child.rotation);
+    const Eigen::Quaterniond qch = rotation::detail::canonicalize_inline(child.rotation);
     field::FieldSample<3> own_sample;
     const Eigen::Vector3d g = blend_fields(std::type_identity<field::Field3>{}, Eigen::Vector3d(qch.vec()), own_sample);
     const Eigen::Matrix3d jt = rotation::embed_jacobian(qch).transpose();
@@ -557,7 +558,7 @@ double ConditionedLimit::value(const JointPose& child) const {
   if (kind == JointKind::kEulerField) {
     staged(std::type_identity<field::Field2>{}, child.angles);
   } else if (kind == JointKind::kQuaternionField) {
-    staged(std::type_identity<field::Field3>{}, Eigen::Vector3d(rotation::canonicalize(child.rotation).vec()));
+    staged(std::type_identity<field::Field3>{}, Eigen::Vector3d(rotation::detail::canonicalize_inline(child.rotation).vec()));
   } else {
     for (int slot = 0; slot < count_; ++slot) v += weights_[static_cast<std::size_t>(slot)] * limits_[static_cast<std::size_t>(slot)]->value(child);
   }

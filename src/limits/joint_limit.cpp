@@ -5,6 +5,7 @@
 
 #include "jointlimits/core/error.hpp"
 #include "jointlimits/rotation/quaternion.hpp"
+#include "../rotation/canonicalize_inline.hpp"
 
 namespace jointlimits::limits {
 namespace {
@@ -89,7 +90,7 @@ JointEvaluation JointLimit::evaluate(const Eigen::Quaterniond& q) const {
     throw InvalidInputError("joint '" + name_ + "' has " + std::to_string(dof()) +
                             " DOF; evaluate it with angles, not a quaternion");
   }
-  const Eigen::Quaterniond qc = rotation::canonicalize(q);
+  const Eigen::Quaterniond qc = rotation::detail::canonicalize_inline(q);
   return from_sample(f->evaluate(qc.vec()), qc);
 }
 
@@ -135,7 +136,7 @@ JointEvaluation JointLimit::evaluate_angles(const Eigen::Ref<const Eigen::Vector
 }
 
 Eigen::Vector3d JointPose::point() const {
-  if (dof == 3) return rotation::embed(rotation::canonicalize(rotation));
+  if (dof == 3) return rotation::embed(rotation::detail::canonicalize_inline(rotation));
   Eigen::Vector3d p = Eigen::Vector3d::Zero();
   p.head(std::clamp(dof, 0, 2)) = angles.head(std::clamp(dof, 0, 2));
   return p;
@@ -157,7 +158,7 @@ double JointLimit::value(const JointPose& pose) const {
   }
   if (const field::Field2* f = as_field2()) return f->value(pose.angles);
   if (const field::Field3* f = as_field3()) {
-    return f->value(rotation::canonicalize(pose.rotation).vec());
+    return f->value(rotation::detail::canonicalize_inline(pose.rotation).vec());
   }
   const Interval& r = std::get<Interval>(data_);
   return std::min(pose.angles[0] - r.lower, r.upper - pose.angles[0]);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "canonicalize_inline.hpp"
 #include "jointlimits/core/error.hpp"
 
 namespace jointlimits::rotation {
@@ -32,7 +33,9 @@ Eigen::Quaterniond detail::canonicalize_general(const Eigen::Quaterniond& q) {
   return r;
 }
 
-Eigen::Vector3d embed(const Eigen::Quaterniond& q) { return canonicalize(q).vec(); }
+Eigen::Quaterniond canonicalize(const Eigen::Quaterniond& q) { return detail::canonicalize_inline(q); }
+
+Eigen::Vector3d embed(const Eigen::Quaterniond& q) { return detail::canonicalize_inline(q).vec(); }
 
 Eigen::Quaterniond unembed(const Eigen::Vector3d& p) {
   if (!p.allFinite()) throw InvalidInputError("unembed: point has a non-finite component");

@@ -13,6 +13,7 @@
 #include "jointlimits/core/parallel.hpp"
 #include "jointlimits/limits/check.hpp"
 #include "jointlimits/rotation/quaternion.hpp"
+#include "../rotation/canonicalize_inline.hpp"
 
 namespace jointlimits::solver {
 namespace {
@@ -64,7 +65,7 @@ class CentreIndex {
     k = std::min(k, size());
     double query[4] = {0, 0, 0, 0};
     if (cloud_.dims == 4) {
-      const Eigen::Vector4d w = rotation::to_wxyz(rotation::canonicalize(p.rotation));
+      const Eigen::Vector4d w = rotation::to_wxyz(rotation::detail::canonicalize_inline(p.rotation));
       for (int i = 0; i < 4; ++i) query[i] = w[i];
     } else {
       query[0] = p.angles[0];

@@ -58,4 +58,32 @@ TEST(InlineVector, CopiesAreIndependent) {
   }
 }
 
+// A moved-from vector is empty and usable again, whether its elements were inline or on the heap.
+TEST(InlineVector, MovedFromIsEmptyAndUsable) {
+  for (int n : {3, 9}) {
+    InlineVector<int, 4> a;
+    for (int i = 0; i < n; ++i) a.push_back(i);
+    InlineVector<int, 4> b = std::move(a);
+    EXPECT_EQ(b.size(), static_cast<std::size_t>(n));
+    EXPECT_EQ(b[static_cast<std::size_t>(n - 1)], n - 1);
+    EXPECT_TRUE(a.empty());  // NOLINT(bugprone-use-after-move): the state under test
+    for (int i = 0; i < 6; ++i) a.push_back(10 + i);
+    EXPECT_EQ(a.size(), 6u);
+    EXPECT_EQ(a[5], 15);
+    InlineVector<int, 4> c;
+    c = std::move(b);
+    EXPECT_EQ(c.size(), static_cast<std::size_t>(n));
+    EXPECT_TRUE(b.empty());  // NOLINT(bugprone-use-after-move)
+  }
+}
+
+// assign() of one of its own elements, at the moment the storage grows.
+TEST(InlineVector, AssignOfOwnElementSurvivesGrowth) {
+  InlineVector<int, 2> a;
+  for (int i = 0; i < 3; ++i) a.push_back(7 + i);  // on the heap
+  a.assign(40, a[1]);
+  ASSERT_EQ(a.size(), 40u);
+  for (int v : a) EXPECT_EQ(v, 8);
+}
+
 }  // namespace

@@ -12,6 +12,7 @@
 
 #include <gtest/gtest.h>
 
+#include "../../src/rotation/canonicalize_inline.hpp"
 #include "jointlimits/core/error.hpp"
 #include "jointlimits/testing/numerical.hpp"
 
@@ -101,9 +102,9 @@ TEST(QuaternionCanonicalize, HostileFixturesAreUnitNonNegativeAndSignInvariant) 
   }
 }
 
-// canonicalize() answers the common case inline and hands the rest to
-// detail::canonicalize_general: the two must agree bit for bit wherever the inline path answers,
-// and the inline function must equal the general one everywhere (w = 0, tiny, huge, random).
+// The library's hot paths call detail::canonicalize_inline, which answers the common case itself
+// and hands the rest to detail::canonicalize_general: the two must agree bit for bit wherever the
+// inline path answers, and the public canonicalize() with them (w = 0, tiny, huge, random).
 TEST(QuaternionCanonicalize, InlinePathGivesTheGeneralPathsBits) {
   std::vector<Eigen::Quaterniond> qs = hostile_quaternions();
   std::mt19937_64 rng(7);
@@ -119,9 +120,11 @@ TEST(QuaternionCanonicalize, InlinePathGivesTheGeneralPathsBits) {
   for (const Eigen::Quaterniond& q : qs) {
     const double n2 = q.coeffs().squaredNorm();
     if (!q.coeffs().allFinite() || !(n2 >= 1e-24)) continue;  // the errors (ThrowsOnZeroOrNonFinite)
-    const Eigen::Quaterniond a = rot::canonicalize(q);
+    const Eigen::Quaterniond a = rot::detail::canonicalize_inline(q);
     const Eigen::Quaterniond b = rot::detail::canonicalize_general(q);
+    const Eigen::Quaterniond c = rot::canonicalize(q);
     for (int k = 0; k < 4; ++k) {
+      EXPECT_EQ(c.coeffs()[k], b.coeffs()[k]) << "component " << k;
       EXPECT_EQ(a.coeffs()[k], b.coeffs()[k]) << "component " << k << " of (" << q.w() << ", " << q.x() << ", " << q.y() << ", " << q.z() << ")";
       EXPECT_EQ(std::signbit(a.coeffs()[k]), std::signbit(b.coeffs()[k])) << "component " << k;
     }

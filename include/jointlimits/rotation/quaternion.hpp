@@ -8,8 +8,6 @@
 /// are right perturbations in the child frame: q ⊗ exp(δ), δ ∈ R³ in radians. In files the
 /// component order is (w, x, y, z); Eigen's coeffs() order (x, y, z, w) never leaves this layer.
 
-#include <cmath>
-
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
@@ -21,27 +19,7 @@ inline constexpr double kUnitTolerance = 1e-9;
 /// Returns q / |q| with w ≥ 0. When w == 0 exactly, the sign makes the first non-zero of
 /// (x, y, z) positive, so canonicalize(q) == canonicalize(-q) for every q.
 /// @throws InvalidInputError if q has a non-finite component or a norm below 1e-12.
-[[nodiscard]] inline Eigen::Quaterniond canonicalize(const Eigen::Quaterniond& q);
-
-namespace detail {
-/// canonicalize() in full: the checks, the stable norm of tiny or huge quaternions, w == 0.
-[[nodiscard]] Eigen::Quaterniond canonicalize_general(const Eigen::Quaterniond& q);
-}  // namespace detail
-
-// Inline, as every field query of a ball joint starts with it: the common case (a finite
-// quaternion of practical norm whose normalised w is not 0) here, with the same arithmetic as the general case
-// (q / |q|, then the sign), so both give the same bits; everything else out of line.
-inline Eigen::Quaterniond canonicalize(const Eigen::Quaterniond& q) {
-  const double n2 = q.coeffs().squaredNorm();  // NaN or ∞ for a non-finite component
-  if (n2 >= 1e-24 && n2 < 1e200) {
-    Eigen::Quaterniond r(q.coeffs() / std::sqrt(n2));
-    if (r.w() != 0.0) {
-      if (r.w() < 0.0) r.coeffs() = -r.coeffs();
-      return r;
-    }
-  }
-  return detail::canonicalize_general(q);
-}
+[[nodiscard]] Eigen::Quaterniond canonicalize(const Eigen::Quaterniond& q);
 
 /// The paper's embedding: the vector part (qx, qy, qz) of canonicalize(q); a point of the
 /// closed unit ball. embed(q) == embed(-q).
