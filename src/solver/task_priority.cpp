@@ -618,6 +618,15 @@ PriorityPass<Max> priority_pass(const Compressed& c, int n, const SolverParams& 
   // would give the same values).
   bool moved = false;
   bool identity = true;
+  // Δθ += N v, for a level's step v in the coordinates of the basis.
+  auto advance = [&](const Vec& v) {
+    if (identity) {
+      delta += v;
+    } else {
+      delta += mul<Max>(basis, v);
+    }
+    moved = true;
+  };
   for (std::size_t i = 0; i < levels.size(); ++i) {
     const ActiveRows<Max> rows = select_rows<Max>(*levels[i], p, clamped[i]);
     LevelReport rep;
@@ -631,12 +640,7 @@ PriorityPass<Max> priority_pass(const Compressed& c, int n, const SolverParams& 
         if (i + 1 == levels.size() && cholesky_lowest<Max>(b, r, p, x, l2, out.gram)) {
           rep.rank = static_cast<int>(b.cols());
           rep.damping = std::sqrt(l2);
-          if (identity) {
-            delta += x;
-          } else {
-            delta += mul<Max>(basis, x);
-          }
-          moved = true;
+          advance(x);
           basis.resize(n, 0);
           out.gram_level = static_cast<int>(i);
         } else {
@@ -646,12 +650,7 @@ PriorityPass<Max> priority_pass(const Compressed& c, int n, const SolverParams& 
             rep.sigma_min = a.sigma()(a.rank() - 1);
             l2 = damping_squared(rep.sigma_min, p);
             rep.damping = std::sqrt(l2);
-            if (identity) {
-              delta += a.apply_pinv(r, l2);
-            } else {
-              delta += mul<Max>(basis, a.apply_pinv(r, l2));
-            }
-            moved = true;
+            advance(a.apply_pinv(r, l2));
             basis = a.times_complement(basis);
             identity = false;
           }
