@@ -195,7 +195,8 @@ void BM_TrackFrameWithLimits(benchmark::State& state) {
 // A sequence folder from `jointlimits stereo-sequence` (clouds.jlpc and subject.json) and a model
 // with shoulder and elbow, run as `jointlimits track` runs them (the subject's dimensions, the
 // soft body with Attachment::kNearestSegment, frame 0 started at its true pose, prediction within
-// the limits, the default); argument 1 enforces the limits, 0 only reports them:
+// the limits, the default); argument limits 1 enforces the limits, 0 only reports them; starts as in
+// track_sequence:
 //   JOINTLIMITS_BENCH_SEQUENCE=seq JOINTLIMITS_BENCH_MODEL=model.json jointlimits_bench --benchmark_filter=TrackSequenceFile
 void BM_TrackSequenceFile(benchmark::State& state) {
   const char* folder = std::getenv("JOINTLIMITS_BENCH_SEQUENCE");
@@ -236,7 +237,8 @@ void BM_TrackSequenceFile(benchmark::State& state) {
   double ms = 0.0;
   std::int64_t frames_run = 0;
   for (auto _ : state) {
-    run = jt::track_sequence(tracker, in.truth.poses.front(), in.clouds, truth);
+    run = jt::track_sequence(tracker, in.truth.poses.front(), in.clouds, truth, jt::Prediction::kWithinLimits,
+                             static_cast<int>(state.range(1)));
     ms += run.summary.mean_ms * run.summary.frames;
     frames_run += run.summary.frames;
   }
@@ -246,6 +248,7 @@ void BM_TrackSequenceFile(benchmark::State& state) {
   state.counters["dof"] = tracker.body().dof();
   state.counters["ms_per_frame"] = frames_run > 0 ? ms / static_cast<double>(frames_run) : 0.0;
   state.counters["iterations_per_frame"] = s.mean_iterations;
+  state.counters["restarted"] = s.restarted_frames;
   state.counters["valid_fraction"] = s.frames > 0 ? 1.0 - static_cast<double>(s.invalid_frames) / s.frames : 0.0;
   if (truth != nullptr) {
     state.counters["elbow_error_mm"] = s.elbow_error_mm;
@@ -261,4 +264,6 @@ BENCHMARK(BM_SoftBodyEvaluate)->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_TrackFrameNoLimits)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TrackFrameLimitsReported)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TrackFrameWithLimits)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_TrackSequenceFile)->ArgName("limits")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+// starts: track_sequence's starts per frame (fitted in parallel on the hardware threads; pin the
+// benchmark to one core, `taskset -c 1`, for the one-core cost).
+BENCHMARK(BM_TrackSequenceFile)->ArgNames({"limits", "starts"})->Args({0, 1})->Args({1, 1})->Args({0, 3})->Args({1, 3})->UseRealTime()->Unit(benchmark::kMillisecond);

@@ -72,6 +72,7 @@ nlohmann::json summary_json(const tracking::TrackSummary& s, bool scored) {
                       {"invalid_frames", s.invalid_frames},
                       {"projected_frames", s.projected_frames},
                       {"start_projected_frames", s.start_projected_frames},
+                      {"restarted_frames", s.restarted_frames},
                       {"mean_ms", s.mean_ms},
                       {"max_ms", s.max_ms},
                       {"mean_iterations", s.mean_iterations}};
@@ -158,6 +159,7 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     bool no_trunk_fit = false;
     bool no_project_start = false;
     std::string prediction = "within-limits";
+    int starts = 1;
   };
   auto st = std::make_shared<State>();
   CLI::App* cmd = app.add_subcommand("track", "fit the soft-body upper body to a sequence of point clouds, with the joint limits as "
@@ -182,6 +184,10 @@ void register_track(CLI::App& app, GlobalOptions& g) {
                   "stay valid; with --no-limits the same as constant-velocity), constant-velocity (the last step repeated) or previous "
                   "(the last result)")
       ->check(CLI::IsMember({"within-limits", "constant-velocity", "previous"}));
+  cmd->add_option("--starts", st->starts,
+                  "starts fitted per frame, the best fit kept (docs/tracking.md): 1 the prediction; 2 also the previous result; 3 also "
+                  "the plain constant-velocity prediction. Each start costs a fit")
+      ->check(CLI::Range(1, 3));
   cmd->add_option("--root-prior", st->root_prior, "weight of the prior holding the thorax at its predicted pose, per metre and radian (0: none)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--no-trunk-fit", st->no_trunk_fit,
@@ -231,7 +237,7 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     const tracking::Prediction prediction = st->prediction == "previous"            ? tracking::Prediction::kPrevious
                                             : st->prediction == "constant-velocity" ? tracking::Prediction::kConstantVelocity
                                                                                     : tracking::Prediction::kWithinLimits;
-    const tracking::TrackRun run = tracking::track_sequence(tracker, truth.poses.front(), clouds, scored ? &truth : nullptr, prediction);
+    const tracking::TrackRun run = tracking::track_sequence(tracker, truth.poses.front(), clouds, scored ? &truth : nullptr, prediction, st->starts);
     // Every output is built before any is written.
     const std::string csv = tracking::track_csv(tracker, run);
     std::string bvh;

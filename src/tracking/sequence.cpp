@@ -9,6 +9,7 @@
 
 #include "../core/json_reader.hpp"
 #include "jointlimits/core/error.hpp"
+#include "jointlimits/core/parallel.hpp"
 #include "jointlimits/io/atomic_file.hpp"
 #include "jointlimits/io/number_text.hpp"
 #include "jointlimits/rotation/quaternion.hpp"
@@ -238,8 +239,27 @@ kinematics::BodyPose predict(const Tracker& tracker, const kinematics::BodyPose&
   return last;
 }
 
+double fit_score(const Tracker& tracker, const FrameFit& fit, std::size_t points) {
+  const double s = tracker.params().robust.scale;
+  const double dropped = static_cast<double>(points) - static_cast<double>(fit.inliers);
+  return fit.cost + std::max(0.0, dropped) * s * s;
+}
+
+namespace {
+
+bool same_pose(const kinematics::BodyPose& a, const kinematics::BodyPose& b) {
+  if (a.root_translation != b.root_translation || a.joints.size() != b.joints.size()) return false;
+  for (std::size_t j = 0; j < a.joints.size(); ++j) {
+    if (a.joints[j].rotation.coeffs() != b.joints[j].rotation.coeffs() || a.joints[j].angles != b.joints[j].angles) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& start, const std::vector<io::CloudFrame>& clouds,
-                        const SequenceTruth* truth, Prediction prediction) {
+                        const SequenceTruth* truth, Prediction prediction, int starts) {
+  if (starts < 1 || starts > 3) throw InvalidInputError("track: starts must be 1, 2 or 3; got " + std::to_string(starts));
   if (truth != nullptr && truth->frames.size() != clouds.size()) {
     throw InvalidInputError("track: " + std::to_string(clouds.size()) + " clouds but the truth has " +
                             std::to_string(truth->frames.size()) + " frames");
@@ -259,7 +279,33 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
     kinematics::BodyPose predicted = pose;
     if (f >= 2) predicted = predict(tracker, run.frames[f - 2].fit.pose, pose, prediction);
     const auto t0 = std::chrono::steady_clock::now();
-    out.fit = tracker.fit(predicted, clouds[f].points);
+    // The starts (one before frame 2: no velocity yet), fitted in parallel; the lowest fit_score
+    // wins, the earlier start on ties, so the result does not depend on the threads.
+    // A start equal to an earlier one is not fitted again.
+    std::vector<kinematics::BodyPose> from{predicted};
+    std::vector<int> label{0};  // TrackedFrame::start
+    auto add = [&](kinematics::BodyPose p, int which) {
+      for (const kinematics::BodyPose& q : from) {
+        if (same_pose(p, q)) return;
+      }
+      from.push_back(std::move(p));
+      label.push_back(which);
+    };
+    if (starts > 1 && f >= 2) add(pose, 1);
+    if (starts > 2 && f >= 2) add(predict(tracker, run.frames[f - 2].fit.pose, pose, Prediction::kConstantVelocity), 2);
+    std::vector<FrameFit> fits(from.size());
+    parallel::parallel_for(
+        from.size(), [&](std::size_t b, std::size_t e) {
+          for (std::size_t k = b; k < e; ++k) fits[k] = tracker.fit(from[k], clouds[f].points);
+        },
+        1);
+    const auto n = static_cast<std::size_t>(clouds[f].points.cols());
+    std::size_t kept = 0;
+    for (std::size_t k = 1; k < fits.size(); ++k) {
+      if (fit_score(tracker, fits[k], n) < fit_score(tracker, fits[kept], n)) kept = k;
+    }
+    out.fit = std::move(fits[kept]);
+    out.start = label[kept];
     out.milliseconds = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     pose = out.fit.pose;
     if (truth != nullptr) {
@@ -295,6 +341,7 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
     s.failures += out.failure ? 1 : 0;
     s.projected_frames += out.fit.projected ? 1 : 0;
     s.start_projected_frames += out.fit.start_projected ? 1 : 0;
+    s.restarted_frames += out.start != 0 ? 1 : 0;
     ms_sum += out.milliseconds;
     s.max_ms = std::max(s.max_ms, out.milliseconds);
     it_sum += out.fit.iterations;
@@ -318,7 +365,7 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
 std::string track_csv(const Tracker& tracker, const TrackRun& run) {
   const kinematics::Body& body = tracker.body();
   const bool scored = !run.frames.empty() && run.frames.front().errors.has_value();
-  std::string out = "frame,time,points,iterations,milliseconds,cost,inliers,valid,projected,start_projected";
+  std::string out = "frame,time,points,iterations,milliseconds,cost,inliers,valid,projected,start_projected,start";
   for (const LimitedJoint& j : tracker.limited_joints()) out += "," + body.joint(j.body_joint).name + ".margin";
   // The angles of 1- and 2-DOF limited joints (the elbows' flexion and twist), degrees, and
   // with truth the true ones: where an over-twisted or backward-bent elbow shows.
@@ -348,6 +395,8 @@ std::string track_csv(const Tracker& tracker, const TrackRun& run) {
     out += f.fit.valid ? ",1" : ",0";
     out += f.fit.projected ? ",1" : ",0";
     out += f.fit.start_projected ? ",1" : ",0";
+    out += ",";
+    io::append_integer(out, f.start);
     for (double g : f.fit.margins) {
       out += ",";
       io::append_number(out, g);

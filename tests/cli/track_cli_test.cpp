@@ -36,7 +36,7 @@ using namespace jointlimits::cli_test;  // Result, slurp, spit, split, lines_of,
 
 // The per-frame CSV's fixed leading columns (sequence.hpp, track_csv).
 const std::vector<std::string> kLeading{"frame", "time",  "points",    "iterations", "milliseconds",
-                                        "cost",  "inliers", "valid", "projected",  "start_projected"};
+                                        "cost",  "inliers", "valid", "projected",  "start_projected", "start"};
 const std::vector<std::string> kMargins{"right_shoulder.margin", "right_elbow.margin", "left_shoulder.margin", "left_elbow.margin"};
 // With truth, the last columns.
 const std::vector<std::string> kTrailing{"right_elbow.error_mm", "right_wrist.error_mm", "left_elbow.error_mm",
@@ -263,6 +263,25 @@ TEST_F(TrackCli, NoLimitsTracksAndStillReportsTheLimits) {
   for (const char* prediction : {"within-limits", "constant-velocity", "previous"}) {
     EXPECT_EQ(parse_object(ok({"track", seq, "--model", m, "--prediction", prediction, "--json"})).value("frames", -1), 5) << prediction;
   }
+  // Several starts: the CSV's start column names the kept one, the summary counts the frames kept
+  // from another start; frames 0 and 1 have one start only; 4 starts are refused.
+  const std::string starts_csv = path("starts.csv");
+  const json three = parse_object(ok({"track", seq, "--model", m, "--starts", "3", "--csv", starts_csv, "--json"}));
+  EXPECT_EQ(three.value("frames", -1), 5);
+  const Csv sc = parse_csv(slurp(starts_csv));
+  ASSERT_EQ(sc.rows.size(), 5u);
+  int restarted = 0;
+  for (std::size_t k = 0; k < sc.rows.size(); ++k) {
+    const std::string& start = sc.rows[k][sc.column("start")];
+    EXPECT_TRUE(start == "0" || start == "1" || start == "2") << start;
+    if (k < 2) EXPECT_EQ(start, "0") << k;
+    restarted += start != "0" ? 1 : 0;
+  }
+  EXPECT_EQ(restarted, three.value("restarted_frames", -1));
+  EXPECT_EQ(parse_object(ok({"track", seq, "--model", m, "--json"})).value("restarted_frames", -1), 0);
+  const Result bad_starts = run({"track", seq, "--model", m, "--starts", "4"});
+  EXPECT_NE(bad_starts.code, 0);
+  EXPECT_TRUE(contains(bad_starts.err, "--starts")) << describe(bad_starts);
   const Result bad_prediction = run({"track", seq, "--model", m, "--prediction", "linear"});
   EXPECT_NE(bad_prediction.code, 0);
   EXPECT_TRUE(contains(bad_prediction.err, "--prediction")) << describe(bad_prediction);

@@ -21,6 +21,34 @@ namespace jt = jointlimits::tracking;
 
 namespace {
 
+// The body joint `name` of pose `p`.
+jk::JointState& joint_of(const jk::Body& body, jk::BodyPose& p, const std::string& name) {
+  return p.joints[static_cast<std::size_t>(body.index(name))];
+}
+
+// The neutral pose 1.3 m up and 2 m in front of the camera, both elbows bent (1.2, 0.2) rad and
+// both shoulders turned 0.6 rad about z: valid under the synthetic arm model.
+jk::BodyPose arms_forward(const jk::Body& body) {
+  jk::BodyPose pose = body.neutral_pose();
+  pose.root_translation = Eigen::Vector3d(0.0, 1.3, 2.0);
+  for (const std::string side : {"right", "left"}) {
+    joint_of(body, pose, side + "_elbow").angles = Eigen::Vector2d(1.2, 0.2);
+    joint_of(body, pose, side + "_shoulder").rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.6, Eigen::Vector3d::UnitZ()));
+  }
+  return pose;
+}
+
+// Appends frame f: 1,500 skin points of the tracker's body at `seen` (seed `seed`), scored
+// against the joints at `seen`, with `truth_pose` as the true pose (floor 0).
+void add_frame(const jt::Tracker& tracker, int f, const jk::BodyPose& seen, const jk::BodyPose& truth_pose, std::uint64_t seed,
+               std::vector<jl::io::CloudFrame>& clouds, jt::SequenceTruth& truth) {
+  clouds.push_back({f, f / 14.0, jt::skin_points(tracker.soft_body(), seen, 1500, seed)});
+  truth.frames.push_back(f);
+  truth.poses.push_back(truth_pose);
+  truth.joints.push_back(jt::scored_joints(tracker.body(), seen));
+  truth.floor.push_back(0.0);
+}
+
 // A random pose of the upper body (every joint moved, the root anywhere).
 jk::BodyPose random_pose(const jk::Body& body, std::uint64_t seed) {
   std::mt19937_64 rng(seed);
@@ -185,27 +213,14 @@ TEST(TrackingScore, OrientationErrorsSeeWhatPositionsCannot) {
   params.enforce_limits = false;  // limits reported only
   const jt::Tracker tracker(jt::upper_body_soft_body(), jl::testing::synthetic_arm_model(), params);
   const jk::Body& body = tracker.body();
-  jk::BodyPose pose = body.neutral_pose();
-  pose.root_translation = Eigen::Vector3d(0.0, 1.3, 2.0);
-  const auto joint = [&](jk::BodyPose& p, const char* name) -> jk::JointState& {
-    return p.joints[static_cast<std::size_t>(body.index(name))];
-  };
-  for (const char* side : {"right", "left"}) {
-    joint(pose, (std::string(side) + "_elbow").c_str()).angles = Eigen::Vector2d(1.2, 0.2);
-    joint(pose, (std::string(side) + "_shoulder").c_str()).rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.6, Eigen::Vector3d::UnitZ()));
-  }
+  const auto joint = [&](jk::BodyPose& p, const char* name) -> jk::JointState& { return joint_of(body, p, name); };
+  const jk::BodyPose pose = arms_forward(body);
   jt::SequenceTruth truth;
   std::vector<jl::io::CloudFrame> clouds;
   jk::BodyPose off = pose;
   joint(off, "right_elbow").angles[1] += 100.0 * std::numbers::pi / 180.0;
   joint(off, "left_shoulder").rotation = joint(off, "left_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(30.0 * std::numbers::pi / 180.0, Eigen::Vector3d::UnitX()));
-  for (int f = 0; f < 3; ++f) {
-    clouds.push_back({f, f / 14.0, jt::skin_points(tracker.soft_body(), pose, 1500, 20 + static_cast<std::uint64_t>(f))});
-    truth.frames.push_back(f);
-    truth.poses.push_back(off);
-    truth.joints.push_back(jt::scored_joints(body, pose));
-    truth.floor.push_back(0.0);
-  }
+  for (int f = 0; f < 3; ++f) add_frame(tracker, f, pose, off, 20 + static_cast<std::uint64_t>(f), clouds, truth);
   const jt::TrackRun run = jt::track_sequence(tracker, pose, clouds, &truth);
   const jt::TrackSummary& s = run.summary;
   EXPECT_LT(s.elbow_error_mm, 10.0);
@@ -224,26 +239,15 @@ TEST(TrackingPrediction, WithinLimitsStopsThePredictionAtTheLimit) {
   jt::TrackerParams params;
   const jt::Tracker tracker(jt::upper_body_soft_body(), jl::testing::synthetic_arm_model(), params);
   const jk::Body& body = tracker.body();
-  const auto joint = [&](jk::BodyPose& p, const char* name) -> jk::JointState& {
-    return p.joints[static_cast<std::size_t>(body.index(name))];
-  };
-  jk::BodyPose pose = body.neutral_pose();
-  pose.root_translation = Eigen::Vector3d(0.0, 1.3, 2.0);
-  for (const char* side : {"right", "left"}) {
-    joint(pose, (std::string(side) + "_elbow").c_str()).angles = Eigen::Vector2d(1.2, 0.2);
-    joint(pose, (std::string(side) + "_shoulder").c_str()).rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.6, Eigen::Vector3d::UnitZ()));
-  }
+  const auto joint = [&](jk::BodyPose& p, const char* name) -> jk::JointState& { return joint_of(body, p, name); };
+  jk::BodyPose pose = arms_forward(body);
   ASSERT_TRUE(tracker.valid(pose));
   jt::SequenceTruth truth;
   std::vector<jl::io::CloudFrame> clouds;
   for (int f = 0; f < 10; ++f) {
     jk::BodyPose at = pose;
     joint(at, "right_elbow").angles[0] = (60.0 - 12.0 * f) * std::numbers::pi / 180.0;  // to −48°
-    clouds.push_back({f, f / 14.0, jt::skin_points(tracker.soft_body(), at, 1500, 40 + static_cast<std::uint64_t>(f))});
-    truth.frames.push_back(f);
-    truth.poses.push_back(at);
-    truth.joints.push_back(jt::scored_joints(body, at));
-    truth.floor.push_back(0.0);
+    add_frame(tracker, f, at, at, 40 + static_cast<std::uint64_t>(f), clouds, truth);
   }
   ASSERT_FALSE(tracker.valid(truth.poses.back()));  // the data runs past the limit
   const jt::TrackRun straight = jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kConstantVelocity);
@@ -263,19 +267,12 @@ TEST(TrackingPrediction, WithinLimitsShortensOnlyTheArmThatWouldLeave) {
   const auto model = jl::testing::synthetic_arm_model();
   const jt::Tracker tracker(jt::upper_body_soft_body(), model);
   const jk::Body& body = tracker.body();
-  const auto joint = [&](jk::BodyPose& p, const char* name) -> jk::JointState& {
-    return p.joints[static_cast<std::size_t>(body.index(name))];
-  };
+  const auto joint = [&](jk::BodyPose& p, const char* name) -> jk::JointState& { return joint_of(body, p, name); };
   const auto at = [&](const jk::BodyPose& p, const char* name) -> const jk::JointState& {
     return p.joints[static_cast<std::size_t>(body.index(name))];
   };
   constexpr double kDeg = std::numbers::pi / 180.0;
-  jk::BodyPose last = body.neutral_pose();
-  last.root_translation = Eigen::Vector3d(0.0, 1.3, 2.0);
-  for (const char* side : {"right", "left"}) {
-    joint(last, (std::string(side) + "_elbow").c_str()).angles = Eigen::Vector2d(1.2, 0.2);
-    joint(last, (std::string(side) + "_shoulder").c_str()).rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.6, Eigen::Vector3d::UnitZ()));
-  }
+  jk::BodyPose last = arms_forward(body);
   joint(last, "right_elbow").angles[0] = 10.0 * kDeg;
   jk::BodyPose before = last;
   before.root_translation += Eigen::Vector3d(-0.05, 0.0, 0.02);
@@ -322,3 +319,49 @@ TEST(TrackingPrediction, WithinLimitsShortensOnlyTheArmThatWouldLeave) {
 }
 
 }  // namespace
+
+// Several starts per frame (track_sequence's `starts`): an arm swings fast and stops dead. From
+// the frame it stops, the constant-velocity prediction starts the arm a whole step past the
+// data; the previous result, the second start, starts it where it is. One start loses the arm;
+// three keep the fit whose fit_score is lowest, and that is the arm where the data is.
+TEST(TrackingStarts, TheBestOfSeveralStartsHoldsAnArmThatStopped) {
+  jt::TrackerParams params;
+  params.enforce_limits = false;  // the starts alone
+  const jt::Tracker tracker(jt::upper_body_soft_body(), jl::testing::synthetic_arm_model(), params);
+  const jk::Body& body = tracker.body();
+  const auto joint = [&](jk::BodyPose& p, const char* name) -> jk::JointState& { return joint_of(body, p, name); };
+  jk::BodyPose pose = arms_forward(body);
+  jt::SequenceTruth truth;
+  std::vector<jl::io::CloudFrame> clouds;
+  // The swing's angle per frame (degrees): faster and faster, then still.
+  const std::vector<double> angles{0, 12, 30, 54, 84, 84, 84, 84, 84};
+  const int kFrames = static_cast<int>(angles.size());
+  constexpr int kStop = 5;  // the first frame at rest
+  for (int f = 0; f < kFrames; ++f) {
+    jk::BodyPose at = pose;
+    const double swing = angles[static_cast<std::size_t>(f)] * std::numbers::pi / 180.0;
+    joint(at, "right_shoulder").rotation = joint(pose, "right_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(swing, Eigen::Vector3d::UnitX()));
+    add_frame(tracker, f, at, at, 60 + static_cast<std::uint64_t>(f), clouds, truth);
+  }
+  const jt::TrackRun one = jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kWithinLimits, 1);
+  const jt::TrackRun three = jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kWithinLimits, 3);
+  EXPECT_EQ(one.summary.restarted_frames, 0);
+  for (const jt::TrackedFrame& f : one.frames) EXPECT_EQ(f.start, 0);
+  EXPECT_GT(three.summary.restarted_frames, 0);
+  double worst_one = 0.0, worst_three = 0.0;
+  for (int f = kStop; f < kFrames; ++f) {
+    worst_one = std::max(worst_one, one.frames[static_cast<std::size_t>(f)].max_error);
+    worst_three = std::max(worst_three, three.frames[static_cast<std::size_t>(f)].max_error);
+  }
+  // Up to the stop the prediction's fit was kept in both runs, so they are the same there; at the
+  // stop the kept fit scores no worse than the prediction's own fit.
+  for (int f = 0; f < kStop; ++f) ASSERT_EQ(three.frames[static_cast<std::size_t>(f)].start, 0) << f;
+  const auto n = static_cast<std::size_t>(clouds[kStop].points.cols());
+  EXPECT_LE(jt::fit_score(tracker, three.frames[kStop].fit, n), jt::fit_score(tracker, one.frames[kStop].fit, n));
+  EXPECT_GT(worst_one, 0.10);   // lost: a joint more than 10 cm off
+  EXPECT_LT(worst_three, 0.03);
+  EXPECT_THROW((void)jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kWithinLimits, 4),
+               jl::InvalidInputError);
+  EXPECT_THROW((void)jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kWithinLimits, 0),
+               jl::InvalidInputError);
+}

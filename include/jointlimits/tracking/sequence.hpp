@@ -50,7 +50,10 @@ struct TrackedFrame {
   std::int64_t frame = 0;
   double time = 0.0;
   FrameFit fit;
-  double milliseconds = 0.0;  ///< wall time of Tracker::fit
+  double milliseconds = 0.0;  ///< wall time of the frame's fits (Tracker::fit, once per start)
+  /// The start whose fit was kept (track_sequence's `starts`): 0 the prediction, 1 the previous
+  /// result, 2 the plain constant-velocity prediction.
+  int start = 0;
   int points = 0;
   /// With truth: per scored joint, the distance to the true joint (metres), and the largest.
   std::optional<std::array<double, 4>> errors;
@@ -77,6 +80,7 @@ struct TrackSummary {
   double mean_iterations = 0.0;
   int projected_frames = 0;
   int start_projected_frames = 0;  ///< frames whose (predicted) start pose was projected first
+  int restarted_frames = 0;        ///< frames whose kept fit came from another start than the prediction
 };
 
 struct TrackRun {
@@ -121,15 +125,28 @@ struct SequenceBody {
 /// @throws InvalidInputError if `truth` or `clouds` has no frame, or as fit_trunk.
 [[nodiscard]] SequenceBody sequence_body(const SequenceTruth& truth, const std::vector<io::CloudFrame>& clouds, bool fit);
 
+/// How well a fit explains its cloud, comparable between fits of the same cloud from different
+/// starts: Σ w_i r_i² (FrameFit::cost) plus s² for each point with weight 0, s the robust scale
+/// (TrackerParams::robust; about what a point at the cut-off adds). Lower is better: a fit that
+/// lost a limb's points pays for each of them.
+[[nodiscard]] double fit_score(const Tracker& tracker, const FrameFit& fit, std::size_t points);
+
 /// Tracks `clouds` in order: frame k starts from the prediction, frame 0 from `start`.
 /// With `truth` (same frame count), scores every frame.
-/// @throws InvalidInputError if truth is given with another frame count, or as Tracker::fit.
+///
+/// `starts` (1–3): from frame 2 on, each frame is fitted from up to this many starts and the fit
+/// with the lowest fit_score is kept: the prediction; then the previous result (a limb that
+/// stopped or turned back); then the plain constant-velocity prediction, when it differs from
+/// the first (a limited arm that the within-limits prediction shortened). Each start costs a fit
+/// (docs/tracking.md, "Several starts").
+/// @throws InvalidInputError if truth is given with another frame count, starts is not 1–3, or
+///         as Tracker::fit.
 [[nodiscard]] TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& start,
                                       const std::vector<io::CloudFrame>& clouds, const SequenceTruth* truth = nullptr,
-                                      Prediction prediction = Prediction::kWithinLimits);
+                                      Prediction prediction = Prediction::kWithinLimits, int starts = 1);
 
 /// The per-frame CSV (docs/tracking.md): frame, time, points, iterations, milliseconds, cost,
-/// inliers, valid, projected, start_projected, one margin column per limited joint, the angles of the 1- and
+/// inliers, valid, projected, start_projected, start (TrackedFrame::start), one margin column per limited joint, the angles of the 1- and
 /// 2-DOF limited joints in degrees (with truth each followed by the true one), and with truth
 /// the four joint errors in millimetres, the largest and failure. With truth, `run.truth` must
 /// still be alive.
