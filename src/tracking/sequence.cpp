@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include <nlohmann/json.hpp>
@@ -242,7 +243,8 @@ kinematics::BodyPose predict(const Tracker& tracker, const kinematics::BodyPose&
 double fit_score(const Tracker& tracker, const FrameFit& fit, std::size_t points) {
   const double s = tracker.params().robust.scale;
   const double dropped = static_cast<double>(points) - static_cast<double>(fit.inliers);
-  return fit.cost + std::max(0.0, dropped) * s * s;
+  const double score = fit.cost + std::max(0.0, dropped) * s * s;
+  return std::isnan(score) ? std::numeric_limits<double>::infinity() : score;
 }
 
 namespace {
@@ -278,7 +280,6 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
     out.points = static_cast<int>(clouds[f].points.cols());
     kinematics::BodyPose predicted = pose;
     if (f >= 2) predicted = predict(tracker, run.frames[f - 2].fit.pose, pose, prediction);
-    const auto t0 = std::chrono::steady_clock::now();
     // The starts (one before frame 2: no velocity yet), fitted in parallel; the lowest fit_score
     // wins, the earlier start on ties, so the result does not depend on the threads.
     // A start equal to an earlier one is not fitted again.
@@ -293,6 +294,7 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
     };
     if (starts > 1 && f >= 2) add(pose, 1);
     if (starts > 2 && f >= 2) add(predict(tracker, run.frames[f - 2].fit.pose, pose, Prediction::kConstantVelocity), 2);
+    const auto t0 = std::chrono::steady_clock::now();
     std::vector<FrameFit> fits(from.size());
     parallel::parallel_for(
         from.size(), [&](std::size_t b, std::size_t e) {
@@ -365,7 +367,7 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
 std::string track_csv(const Tracker& tracker, const TrackRun& run) {
   const kinematics::Body& body = tracker.body();
   const bool scored = !run.frames.empty() && run.frames.front().errors.has_value();
-  std::string out = "frame,time,points,iterations,milliseconds,cost,inliers,valid,projected,start_projected,start";
+  std::string out = "frame,time,points,iterations,milliseconds,cost,inliers,valid,projected,start_projected";
   for (const LimitedJoint& j : tracker.limited_joints()) out += "," + body.joint(j.body_joint).name + ".margin";
   // The angles of 1- and 2-DOF limited joints (the elbows' flexion and twist), degrees, and
   // with truth the true ones: where an over-twisted or backward-bent elbow shows.
@@ -383,7 +385,7 @@ std::string track_csv(const Tracker& tracker, const TrackRun& run) {
     for (const char* name : kScoredJoints) out += std::string(",") + name + ".error_mm";
     out += ",max_error_mm,failure";
   }
-  out += "\n";
+  out += ",start\n";  // last, so that the columns before it keep their places
   for (std::size_t index = 0; index < run.frames.size(); ++index) {
     const TrackedFrame& f = run.frames[index];
     io::append_integer(out, f.frame);
@@ -395,8 +397,6 @@ std::string track_csv(const Tracker& tracker, const TrackRun& run) {
     out += f.fit.valid ? ",1" : ",0";
     out += f.fit.projected ? ",1" : ",0";
     out += f.fit.start_projected ? ",1" : ",0";
-    out += ",";
-    io::append_integer(out, f.start);
     for (double g : f.fit.margins) {
       out += ",";
       io::append_number(out, g);
@@ -420,6 +420,8 @@ std::string track_csv(const Tracker& tracker, const TrackRun& run) {
       io::append_number(out, 1000.0 * f.max_error);
       out += f.failure ? ",1" : ",0";
     }
+    out += ",";
+    io::append_integer(out, f.start);
     out += "\n";
   }
   return out;

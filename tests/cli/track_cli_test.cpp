@@ -36,11 +36,11 @@ using namespace jointlimits::cli_test;  // Result, slurp, spit, split, lines_of,
 
 // The per-frame CSV's fixed leading columns (sequence.hpp, track_csv).
 const std::vector<std::string> kLeading{"frame", "time",  "points",    "iterations", "milliseconds",
-                                        "cost",  "inliers", "valid", "projected",  "start_projected", "start"};
+                                        "cost",  "inliers", "valid", "projected",  "start_projected"};
 const std::vector<std::string> kMargins{"right_shoulder.margin", "right_elbow.margin", "left_shoulder.margin", "left_elbow.margin"};
-// With truth, the last columns.
+// With truth, the last columns but the start kept (track --starts), which always comes last.
 const std::vector<std::string> kTrailing{"right_elbow.error_mm", "right_wrist.error_mm", "left_elbow.error_mm",
-                                         "left_wrist.error_mm",  "max_error_mm",         "failure"};
+                                         "left_wrist.error_mm",  "max_error_mm",         "failure", "start"};
 
 // A Bandai-Namco-like skeleton (support/bandai_bvh.hpp), with legs, every joint "Zrotation
 // Xrotation Yrotation", the root also "X/Y/Zposition". Per frame f

@@ -318,12 +318,12 @@ TEST(TrackingPrediction, WithinLimitsShortensOnlyTheArmThatWouldLeave) {
   EXPECT_EQ(at(unlimited, "right_elbow").angles, at(plain, "right_elbow").angles);
 }
 
-}  // namespace
-
-// Several starts per frame (track_sequence's `starts`): an arm swings fast and stops dead. From
-// the frame it stops, the constant-velocity prediction starts the arm a whole step past the
-// data; the previous result, the second start, starts it where it is. One start loses the arm;
-// three keep the fit whose fit_score is lowest, and that is the arm where the data is.
+// Several starts per frame (track_sequence's `starts`): an arm swings faster and faster and
+// stops dead. From the frame it stops, the constant-velocity prediction starts the arm a whole
+// step past the data; the previous result, the second start, starts it where it is. One start
+// loses the arm; with three the fit whose fit_score is lowest is kept, and that is the arm where
+// the data is. The limits are not enforced: the swing leaves the synthetic model's valid set,
+// and without enforcement the third start is the first, so two fits are made per frame.
 TEST(TrackingStarts, TheBestOfSeveralStartsHoldsAnArmThatStopped) {
   jt::TrackerParams params;
   params.enforce_limits = false;  // the starts alone
@@ -353,11 +353,9 @@ TEST(TrackingStarts, TheBestOfSeveralStartsHoldsAnArmThatStopped) {
     worst_one = std::max(worst_one, one.frames[static_cast<std::size_t>(f)].max_error);
     worst_three = std::max(worst_three, three.frames[static_cast<std::size_t>(f)].max_error);
   }
-  // Up to the stop the prediction's fit was kept in both runs, so they are the same there; at the
-  // stop the kept fit scores no worse than the prediction's own fit.
-  for (int f = 0; f < kStop; ++f) ASSERT_EQ(three.frames[static_cast<std::size_t>(f)].start, 0) << f;
-  const auto n = static_cast<std::size_t>(clouds[kStop].points.cols());
-  EXPECT_LE(jt::fit_score(tracker, three.frames[kStop].fit, n), jt::fit_score(tracker, one.frames[kStop].fit, n));
+  // Up to the stop the prediction's fit was kept in both runs; at the stop, the previous result's.
+  for (int f = 0; f < kStop; ++f) EXPECT_EQ(three.frames[static_cast<std::size_t>(f)].start, 0) << f;
+  EXPECT_EQ(three.frames[kStop].start, 1);
   EXPECT_GT(worst_one, 0.10);   // lost: a joint more than 10 cm off
   EXPECT_LT(worst_three, 0.03);
   EXPECT_THROW((void)jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kWithinLimits, 4),
@@ -365,3 +363,29 @@ TEST(TrackingStarts, TheBestOfSeveralStartsHoldsAnArmThatStopped) {
   EXPECT_THROW((void)jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kWithinLimits, 0),
                jl::InvalidInputError);
 }
+
+// fit_score: a fit that explains fewer points scores worse even at a lower cost, by the robust
+// scale squared per point it dropped; non-finite points count as dropped (the same for every fit
+// of a cloud); a NaN cost scores +∞.
+TEST(TrackingStarts, FitScoreChargesEveryDroppedPoint) {
+  jt::TrackerParams params;
+  params.robust.scale = 0.03;
+  const jt::Tracker tracker(jt::upper_body_soft_body(), jl::testing::synthetic_arm_model(), params);
+  jt::FrameFit holds, lost;
+  holds.cost = 0.50;
+  holds.inliers = 1000;
+  lost.cost = 0.30;  // lower, but 300 points dropped
+  lost.inliers = 700;
+  EXPECT_DOUBLE_EQ(jt::fit_score(tracker, holds, 1000), 0.50);
+  EXPECT_NEAR(jt::fit_score(tracker, lost, 1000), 0.30 + 300 * 0.0009, 1e-12);
+  EXPECT_LT(jt::fit_score(tracker, holds, 1000), jt::fit_score(tracker, lost, 1000));
+  EXPECT_NEAR(jt::fit_score(tracker, holds, 1010), 0.50 + 10 * 0.0009, 1e-12);  // 10 non-finite points
+  params.robust.scale = 0.01;  // a tighter scale charges less per point: now the lost fit wins
+  const jt::Tracker tight(jt::upper_body_soft_body(), jl::testing::synthetic_arm_model(), params);
+  EXPECT_GT(jt::fit_score(tight, holds, 1000), jt::fit_score(tight, lost, 1000));
+  jt::FrameFit broken = holds;
+  broken.cost = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(jt::fit_score(tracker, broken, 1000), std::numeric_limits<double>::infinity());
+}
+
+}  // namespace

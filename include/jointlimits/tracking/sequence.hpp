@@ -79,7 +79,7 @@ struct TrackSummary {
   double max_ms = 0.0;
   double mean_iterations = 0.0;
   int projected_frames = 0;
-  int start_projected_frames = 0;  ///< frames whose (predicted) start pose was projected first
+  int start_projected_frames = 0;  ///< frames whose kept fit's start pose was projected first
   int restarted_frames = 0;        ///< frames whose kept fit came from another start than the prediction
 };
 
@@ -125,20 +125,25 @@ struct SequenceBody {
 /// @throws InvalidInputError if `truth` or `clouds` has no frame, or as fit_trunk.
 [[nodiscard]] SequenceBody sequence_body(const SequenceTruth& truth, const std::vector<io::CloudFrame>& clouds, bool fit);
 
-/// How well a fit explains its cloud, comparable between fits of the same cloud from different
-/// starts: Σ w_i r_i² (FrameFit::cost) plus s² for each point with weight 0, s the robust scale
-/// (TrackerParams::robust; about what a point at the cut-off adds). Lower is better: a fit that
-/// lost a limb's points pays for each of them.
+/// How well a fit explains its cloud of `points` columns, comparable between fits of the same
+/// cloud from different starts: Σ w_i r_i² (FrameFit::cost) plus s² for each point with weight 0
+/// (points − FrameFit::inliers, the non-finite ones among them, which every fit of the cloud
+/// drops alike), s the robust scale (TrackerParams::robust; about what a point at the cut-off
+/// adds). Lower is better: a fit that lost a limb's points pays for each of them. A NaN cost
+/// scores +∞.
 [[nodiscard]] double fit_score(const Tracker& tracker, const FrameFit& fit, std::size_t points);
 
 /// Tracks `clouds` in order: frame k starts from the prediction, frame 0 from `start`.
 /// With `truth` (same frame count), scores every frame.
 ///
 /// `starts` (1–3): from frame 2 on, each frame is fitted from up to this many starts and the fit
-/// with the lowest fit_score is kept: the prediction; then the previous result (a limb that
-/// stopped or turned back); then the plain constant-velocity prediction, when it differs from
-/// the first (a limited arm that the within-limits prediction shortened). Each start costs a fit
-/// (docs/tracking.md, "Several starts").
+/// with the lowest fit_score is kept (the earlier start on ties): the prediction; then the
+/// previous result (a limb that stopped or turned back); then the plain constant-velocity
+/// prediction (a limited arm that the within-limits prediction shortened). A start equal to an
+/// earlier one is skipped: the previous result under Prediction::kPrevious, the constant-velocity
+/// one under kConstantVelocity, and under kWithinLimits whenever no arm was shortened (always
+/// without enforcement). Each start fitted costs a fit; they run in parallel on the hardware
+/// threads, and the result does not depend on them (docs/tracking.md, "Several starts").
 /// @throws InvalidInputError if truth is given with another frame count, starts is not 1–3, or
 ///         as Tracker::fit.
 [[nodiscard]] TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& start,
@@ -146,10 +151,10 @@ struct SequenceBody {
                                       Prediction prediction = Prediction::kWithinLimits, int starts = 1);
 
 /// The per-frame CSV (docs/tracking.md): frame, time, points, iterations, milliseconds, cost,
-/// inliers, valid, projected, start_projected, start (TrackedFrame::start), one margin column per limited joint, the angles of the 1- and
+/// inliers, valid, projected, start_projected, one margin column per limited joint, the angles of the 1- and
 /// 2-DOF limited joints in degrees (with truth each followed by the true one), and with truth
-/// the four joint errors in millimetres, the largest and failure. With truth, `run.truth` must
-/// still be alive.
+/// the four joint errors in millimetres, the largest and failure; last, start (TrackedFrame::start).
+/// With truth, `run.truth` must still be alive.
 [[nodiscard]] std::string track_csv(const Tracker& tracker, const TrackRun& run);
 
 /// The tracked motion as a skeleton (for io::write_bvh): the body's joints in order, their
