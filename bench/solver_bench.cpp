@@ -33,11 +33,12 @@ std::vector<std::vector<jl::limits::JointPose>> uniform_arm_poses(std::size_t n,
 // Projects the 10,000 poses in turn (or the first `first` of them, `repeats` times over);
 // reports per projection of an invalid pose.
 void project_all(benchmark::State& state, const jl::limits::JointLimitModel& model, jl::solver::StepRule rule, bool refine,
-                 std::size_t first = 10000, int repeats = 1) {
+                 std::size_t first = 10000, int repeats = 1, int seed_candidates = jl::solver::ProjectionParams{}.seed_candidates) {
   static const auto poses = uniform_arm_poses(10000, 42);
   jl::solver::ProjectionParams params;
   params.rule = rule;
   params.refine = refine;
+  params.seed_candidates = seed_candidates;
   const jl::solver::Projector proj(model, {"shoulder", "elbow"}, params);
   std::int64_t invalid = 0, made = 0, iterations = 0, converged = 0;
   double moved = 0.0, largest = 0.0;
@@ -90,11 +91,16 @@ void BM_ProjectUniformSyntheticCacheResident(benchmark::State& state) {
 void BM_ProjectUniformSyntheticSimpleStep(benchmark::State& state) {
   project_all(state, synthetic_model(), jl::solver::StepRule::kSimple, true);
 }
+// Fewer seed candidates (`project --seeds N`): the time against the displacement.
+void BM_ProjectUniformSyntheticSeeds(benchmark::State& state) {
+  project_all(state, synthetic_model(), jl::solver::StepRule::kPriority, true, 10000, 1, static_cast<int>(state.range(0)));
+}
 void BM_ProjectUniformSyntheticSeedOnly(benchmark::State& state) {
   project_all(state, synthetic_model(), jl::solver::StepRule::kPriority, false);
 }
 
-// A model from a file, e.g. one learned from UI-PRMD (docs/solver.md):
+// A model from a file, e.g. one learned from UI-PRMD (docs/solver.md), with the default 4 seed
+// candidates and with 2 and 1:
 //   JOINTLIMITS_BENCH_MODEL=uiprmd.json jointlimits_bench --benchmark_filter=ProjectUniformModelFile
 void BM_ProjectUniformModelFile(benchmark::State& state) {
   const char* path = std::getenv("JOINTLIMITS_BENCH_MODEL");
@@ -115,7 +121,7 @@ void BM_ProjectUniformModelFile(benchmark::State& state) {
     state.SkipWithError(error.c_str());
     return;
   }
-  project_all(state, model, jl::solver::StepRule::kPriority, true);
+  project_all(state, model, jl::solver::StepRule::kPriority, true, 10000, 1, static_cast<int>(state.range(0)));
 }
 
 }  // namespace
@@ -123,5 +129,6 @@ void BM_ProjectUniformModelFile(benchmark::State& state) {
 BENCHMARK(BM_ProjectUniformSynthetic)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectUniformSyntheticCacheResident)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectUniformSyntheticSimpleStep)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_ProjectUniformSyntheticSeeds)->ArgName("seeds")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectUniformSyntheticSeedOnly)->Unit(benchmark::kMillisecond)->Iterations(2);
-BENCHMARK(BM_ProjectUniformModelFile)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_ProjectUniformModelFile)->ArgName("seeds")->Arg(4)->Arg(2)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(2);
