@@ -186,7 +186,7 @@ void register_track(CLI::App& app, GlobalOptions& g) {
       ->check(CLI::IsMember({"within-limits", "constant-velocity", "previous"}));
   cmd->add_option("--starts", st->starts,
                   "starts fitted per frame, the best fit kept (docs/tracking.md): 1 the prediction; 2 also the previous result; 3 also "
-                  "the plain constant-velocity prediction. A start equal to the prediction is skipped; each other costs a fit")
+                  "the plain constant-velocity prediction. A start equal to an earlier one is skipped; each other costs a fit")
       ->check(CLI::Range(1, 3));
   cmd->add_option("--root-prior", st->root_prior, "weight of the prior holding the thorax at its predicted pose, per metre and radian (0: none)")
       ->check(CLI::NonNegativeNumber);
