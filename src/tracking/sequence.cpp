@@ -303,8 +303,13 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
         1);
     const auto n = static_cast<std::size_t>(clouds[f].points.cols());
     std::size_t kept = 0;
+    double best = fit_score(tracker, fits[0], n);
     for (std::size_t k = 1; k < fits.size(); ++k) {
-      if (fit_score(tracker, fits[k], n) < fit_score(tracker, fits[kept], n)) kept = k;
+      const double score = fit_score(tracker, fits[k], n);
+      if (score < best) {
+        best = score;
+        kept = k;
+      }
     }
     out.fit = std::move(fits[kept]);
     out.start = label[kept];
