@@ -44,18 +44,62 @@ std::vector<io::CloudFrame> read_clouds(const std::string& path, double rate) {
   return out;
 }
 
-// sequence.json's rate_hz when `folder` is a sequence folder that has one.
-std::optional<double> metadata_rate(const std::string& folder) {
+// sequence.json of `folder` when it is a sequence folder that has one.
+std::optional<nlohmann::json> sequence_metadata(const std::string& folder) {
   const fs::path meta = fs::path(folder) / "sequence.json";
   if (!fs::is_directory(folder) || !fs::exists(meta)) return std::nullopt;
-  nlohmann::json j;
   try {
-    j = nlohmann::json::parse(io::read_file(meta.string()));
+    return nlohmann::json::parse(io::read_file(meta.string()));
   } catch (const nlohmann::json::exception& e) {
     throw DataError(meta.string() + ": not valid JSON (" + e.what() + ")");
   }
+}
+
+// The rig's depth noise from sequence.json's camera (p_WC, R_WC_rows, focal_px, baseline_m) and
+// noise (sigma_disparity_px), when `folder` has one (docs/tracking.md, "Depth noise").
+std::optional<tracking::DepthNoise> metadata_depth_noise(const std::string& folder, double surface_sigma) {
+  const std::optional<nlohmann::json> j = sequence_metadata(folder);
+  if (!j) return std::nullopt;
+  const std::string where = (fs::path(folder) / "sequence.json").string();
+  auto number_at = [&](const nlohmann::json& v, const std::string& pointer) {
+    if (!v.is_number() || !std::isfinite(v.get<double>())) throw DataError(where + ": " + pointer + ": expected a finite number");
+    return v.get<double>();
+  };
+  auto member = [&](const nlohmann::json& v, const char* key, const std::string& pointer) -> const nlohmann::json& {
+    if (!v.is_object() || !v.contains(key)) throw DataError(where + ": " + pointer + ": missing");
+    return v.at(key);
+  };
+  const nlohmann::json& cam = member(*j, "camera", "/camera");
+  tracking::DepthNoise n;
+  const nlohmann::json& p = member(cam, "p_WC", "/camera/p_WC");
+  const nlohmann::json& rows = member(cam, "R_WC_rows", "/camera/R_WC_rows");
+  if (!p.is_array() || p.size() != 3) throw DataError(where + ": /camera/p_WC: expected 3 numbers");
+  if (!rows.is_array() || rows.size() != 3) throw DataError(where + ": /camera/R_WC_rows: expected 3 rows of 3 numbers");
+  for (std::size_t r = 0; r < 3; ++r) {
+    const std::string at = "/camera/R_WC_rows/" + std::to_string(r);
+    if (!rows[r].is_array() || rows[r].size() != 3) throw DataError(where + ": " + at + ": expected 3 numbers");
+    n.centre[static_cast<Eigen::Index>(r)] = number_at(p[r], "/camera/p_WC/" + std::to_string(r));
+    n.axis[static_cast<Eigen::Index>(r)] = number_at(rows[r][2], at + "/2");  // R_WC's third column: the optical axis
+  }
+  n.focal_px = number_at(member(cam, "focal_px", "/camera/focal_px"), "/camera/focal_px");
+  n.baseline_m = number_at(member(cam, "baseline_m", "/camera/baseline_m"), "/camera/baseline_m");
+  n.sigma_d_px = number_at(member(member(*j, "noise", "/noise"), "sigma_disparity_px", "/noise/sigma_disparity_px"), "/noise/sigma_disparity_px");
+  if (!(n.axis.norm() > 0.5) || !(n.focal_px > 0.0) || !(n.baseline_m > 0.0) || !(n.sigma_d_px >= 0.0)) {
+    throw DataError(where + ": /camera: the optical axis must be a unit vector, the focal length and baseline positive and "
+                    "/noise/sigma_disparity_px non-negative");
+  }
+  n.surface_sigma = surface_sigma;
+  return n;
+}
+
+// sequence.json's rate_hz when `folder` is a sequence folder that has one.
+std::optional<double> metadata_rate(const std::string& folder) {
+  const std::optional<nlohmann::json> meta = sequence_metadata(folder);
+  if (!meta) return std::nullopt;
+  const nlohmann::json& j = *meta;
+  const fs::path meta_path = fs::path(folder) / "sequence.json";
   const auto it = j.find("rate_hz");
-  if (it == j.end() || !it->is_number() || !(it->get<double>() > 0.0)) throw DataError(meta.string() + ": /rate_hz: expected a positive number");
+  if (it == j.end() || !it->is_number() || !(it->get<double>() > 0.0)) throw DataError(meta_path.string() + ": /rate_hz: expected a positive number");
   return it->get<double>();
 }
 
@@ -158,6 +202,8 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     double root_prior = tracking::TrackerParams{}.root_prior;
     bool no_trunk_fit = false;
     bool no_project_start = false;
+    bool depth_noise = false, radial = false;
+    double surface_sigma = tracking::DepthNoise{}.surface_sigma;
     std::string prediction = "within-limits";
     int starts = 1;
   };
@@ -182,8 +228,8 @@ void register_track(CLI::App& app, GlobalOptions& g) {
   cmd->add_option("--prediction", st->prediction,
                   "each frame's start: within-limits (default: the last step repeated, each limited arm that is valid shortened to "
                   "stay valid; with --no-limits the same as constant-velocity), constant-velocity (the last step repeated) or previous "
-                  "(the last result)")
-      ->check(CLI::IsMember({"within-limits", "constant-velocity", "previous"}));
+                  "(the last result), or truth (a diagnostic: every frame from its true pose, frame 0 too)")
+      ->check(CLI::IsMember({"within-limits", "constant-velocity", "previous", "truth"}));
   cmd->add_option("--starts", st->starts,
                   "starts fitted per frame, the best fit kept (docs/tracking.md): 1 the prediction; 2 also the previous result; 3 also "
                   "the plain constant-velocity prediction. A start equal to an earlier one is skipped; each other costs a fit")
@@ -192,6 +238,12 @@ void register_track(CLI::App& app, GlobalOptions& g) {
       ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--no-trunk-fit", st->no_trunk_fit,
                 "keep the default trunk instead of fitting it to the first cloud at the start pose (docs/tracking.md)");
+  cmd->add_flag("--depth-noise", st->depth_noise,
+                "weight the points by the stereo rig's depth noise, read from the sequence folder's sequence.json (docs/tracking.md: "
+                "nearer the truth from the true pose, but tracks are lost more often)");
+  cmd->add_option("--surface-sigma", st->surface_sigma, "with --depth-noise: the error in every direction, metres")
+      ->check(CLI::PositiveNumber);
+  cmd->add_flag("--radial-residuals", st->radial, "residuals: the radial distance instead of D / |grad D| (docs/tracking.md)");
   cmd->add_flag("--json", st->json, "print the summary as one JSON object on stdout");
   cmd->callback([st, &g]() {
     const auto model = std::make_shared<const limits::JointLimitModel>(limits::load_model(st->model));
@@ -205,6 +257,11 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     params.limit_corrections = st->corrections;
     params.project_start = !st->no_project_start;
     params.root_prior = st->root_prior;
+    params.radial_residuals = st->radial;
+    if (st->depth_noise) {
+      params.depth_noise = metadata_depth_noise(st->sequence, st->surface_sigma);
+      if (!params.depth_noise) throw InvalidInputError("track: --depth-noise needs the sequence folder's sequence.json (its camera and noise)");
+    }
     if (st->csv == "-" && (st->json || !g.quiet)) {
       throw InvalidInputError("track: --csv - writes the CSV to stdout; add --quiet and leave out --json");
     }
@@ -236,7 +293,9 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     }
     const tracking::Prediction prediction = st->prediction == "previous"            ? tracking::Prediction::kPrevious
                                             : st->prediction == "constant-velocity" ? tracking::Prediction::kConstantVelocity
+                                            : st->prediction == "truth"             ? tracking::Prediction::kTruth
                                                                                     : tracking::Prediction::kWithinLimits;
+    if (prediction == tracking::Prediction::kTruth && !scored) throw InvalidInputError("track: --prediction truth needs clouds that match the subject file's frames");
     const tracking::TrackRun run = tracking::track_sequence(tracker, truth.poses.front(), clouds, scored ? &truth : nullptr, prediction, st->starts);
     // Every output is built before any is written.
     const std::string csv = tracking::track_csv(tracker, run);
@@ -253,6 +312,8 @@ void register_track(CLI::App& app, GlobalOptions& g) {
       nlohmann::json j = summary_json(s, scored);
       j["limits"] = !st->no_limits;
       j["sequence"] = st->sequence;
+      j["depth_noise"] = params.depth_noise.has_value();
+      j["radial_residuals"] = params.radial_residuals;
       if (trunk) {
         j["trunk_fit"] = {{"points", trunk->points}, {"iterations", trunk->iterations}, {"cost_before", trunk->cost_before},
                           {"cost_after", trunk->cost_after}};
@@ -263,6 +324,7 @@ void register_track(CLI::App& app, GlobalOptions& g) {
         std::cout << st->sequence << ": trunk fitted to the first cloud (" << trunk->points << " points, cost " << number(trunk->cost_before)
                   << " -> " << number(trunk->cost_after) << ")\n";
       }
+      std::cout << st->sequence << ": points weighted " << (params.depth_noise ? "by the rig's depth noise (sequence.json)" : "alike") << "\n";
       std::cout << st->sequence << ": " << s.frames << " frames, " << (st->no_limits ? "without" : "with") << " limits: "
                 << s.invalid_frames << " invalid under the model";
       if (scored) {

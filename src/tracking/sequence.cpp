@@ -236,6 +236,7 @@ kinematics::BodyPose predict(const Tracker& tracker, const kinematics::BodyPose&
     case Prediction::kConstantVelocity:
       return kinematics::retract(tracker.body(), last, kinematics::difference(tracker.body(), before, last));
     case Prediction::kWithinLimits: return predict_within_limits(tracker, before, last);
+    case Prediction::kTruth: throw InvalidInputError("track: the prediction from the truth needs the truth of the frame");
   }
   return last;
 }
@@ -266,6 +267,7 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
     throw InvalidInputError("track: " + std::to_string(clouds.size()) + " clouds but the truth has " +
                             std::to_string(truth->frames.size()) + " frames");
   }
+  if (prediction == Prediction::kTruth && truth == nullptr) throw InvalidInputError("track: starting every frame at the truth needs the truth");
   TrackRun run;
   run.truth = truth;
   kinematics::BodyPose pose = start;
@@ -279,7 +281,11 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
     out.time = clouds[f].time;
     out.points = static_cast<int>(clouds[f].points.cols());
     kinematics::BodyPose predicted = pose;
-    if (f >= 2) predicted = predict(tracker, run.frames[f - 2].fit.pose, pose, prediction);
+    if (prediction == Prediction::kTruth) {
+      predicted = truth->poses[f];
+    } else if (f >= 2) {
+      predicted = predict(tracker, run.frames[f - 2].fit.pose, pose, prediction);
+    }
     // The starts (one before frame 2: no velocity yet), fitted in parallel; the lowest fit_score
     // wins, the earlier start on ties, so the result does not depend on the threads.
     // A start equal to an earlier one is not fitted again.

@@ -131,6 +131,20 @@ double SoftBody::kernel(double rho2) const {
   return (std::exp(-kappa_ * rho2) - cut_value_) * inv_norm_;
 }
 
+double SoftBody::radial(double d, double* slope) const {
+  // g(ρ²) = F  ⇔  ρ² = −ln(u) / κ with u = F (1 − e_c) + e_c, so dρ²/dD = (1 − e_c) / (κ u).
+  const double support2 = params_.support * params_.support;
+  const double f = std::max(params_.level - d, 0.0);
+  const double u = f * (1.0 - cut_value_) + cut_value_;
+  const double rho2 = std::min(-std::log(u) / kappa_, support2);
+  const double drho2 = (1.0 - cut_value_) / (kappa_ * u);
+  constexpr double kInner = 0.25;  // below it, ρ = ¼ + ρ² (value and slope of √ρ² at ¼)
+  const bool inner = rho2 < kInner;
+  const double rho = inner ? 0.25 + rho2 : std::sqrt(rho2);
+  if (slope != nullptr) *slope = inner ? drho2 : drho2 / (2.0 * rho);
+  return rho - 1.0;
+}
+
 void SoftBody::prepare(const kinematics::BodyData& kin, SoftBodyData& out) const {
   if (static_cast<int>(kin.frames.size()) != body_.size() || kin.angular.cols() != body_.dof() || kin.linear.cols() != body_.dof())
     throw InvalidInputError("tracking::SoftBody::prepare: the kinematics data was not computed for this body");
@@ -207,7 +221,7 @@ void SoftBody::residuals(const SoftBodyData& data, const Eigen::Ref<const Eigen:
 
 template <class Matrix>
 void SoftBody::evaluate_impl(const SoftBodyData& data, const Eigen::Ref<const Eigen::Matrix3Xd>& points, Eigen::Ref<Eigen::VectorXd> r, Matrix& J,
-                             Eigen::VectorXd* gradient_norms) const {
+                             Eigen::VectorXd* gradient_norms, Eigen::Matrix3Xd* gradients) const {
   check_data(data);
   if (r.size() != points.cols() || J.rows() != points.cols() || J.cols() != body_.dof())
     throw InvalidInputError("tracking::SoftBody::evaluate: " + std::to_string(points.cols()) + " points need " + std::to_string(points.cols()) +
@@ -216,11 +230,13 @@ void SoftBody::evaluate_impl(const SoftBodyData& data, const Eigen::Ref<const Ei
   Scratch s(*this);
   const bool nearest = params_.attachment == Attachment::kNearestSegment;
   if (gradient_norms != nullptr) gradient_norms->resize(points.cols());
+  if (gradients != nullptr) gradients->resize(3, points.cols());
   for (Eigen::Index i = 0; i < points.cols(); ++i) {
     const Vector3d x = points.col(i);
     const PointDistance d = point(data, x, s, true);
     r[i] = d.distance;
     if (gradient_norms != nullptr) (*gradient_norms)[i] = d.gradient.norm();
+    if (gradients != nullptr) gradients->col(i) = d.gradient;
     int last = -1;
     for (std::size_t k = 0; k < segments_.size(); ++k) {
       if (s.field[k] == 0.0 || (nearest && static_cast<int>(k) != d.segment)) continue;
@@ -234,13 +250,13 @@ void SoftBody::evaluate_impl(const SoftBodyData& data, const Eigen::Ref<const Ei
 }
 
 void SoftBody::evaluate(const SoftBodyData& data, const Eigen::Ref<const Eigen::Matrix3Xd>& points, Eigen::Ref<Eigen::VectorXd> r,
-                        Eigen::Ref<Eigen::MatrixXd> J, Eigen::VectorXd* gradient_norms) const {
-  evaluate_impl(data, points, r, J, gradient_norms);
+                        Eigen::Ref<Eigen::MatrixXd> J, Eigen::VectorXd* gradient_norms, Eigen::Matrix3Xd* gradients) const {
+  evaluate_impl(data, points, r, J, gradient_norms, gradients);
 }
 
 void SoftBody::evaluate(const SoftBodyData& data, const Eigen::Ref<const Eigen::Matrix3Xd>& points, Eigen::Ref<Eigen::VectorXd> r,
                         Eigen::Ref<RowMajorMatrixXd> J) const {
-  evaluate_impl(data, points, r, J, nullptr);
+  evaluate_impl(data, points, r, J, nullptr, nullptr);
 }
 
 SoftBody upper_body_soft_body(const kinematics::UpperBodyDimensions& d, const UpperBodyShape& shape, SoftBodyParams params) {

@@ -16,12 +16,18 @@ using Eigen::VectorXd;
 using kinematics::BodyPose;
 using limits::JointPose;
 
+bool valid_depth_noise(const DepthNoise& n) {
+  return n.centre.allFinite() && n.axis.allFinite() && n.axis.norm() > 0.0 && std::isfinite(n.focal_px) && n.focal_px > 0.0 &&
+         std::isfinite(n.baseline_m) && n.baseline_m > 0.0 && std::isfinite(n.sigma_d_px) && n.sigma_d_px >= 0.0 &&
+         std::isfinite(n.surface_sigma) && n.surface_sigma > 0.0;
+}
+
 bool finite_params(const TrackerParams& p) {
   const solver::SolverParams& s = p.solver;
   return std::isfinite(p.step_tolerance) && std::isfinite(p.cost_tolerance) && std::isfinite(s.max_step) &&
          std::isfinite(s.min_damping) && std::isfinite(s.max_damping) && std::isfinite(s.singular_region) &&
          std::isfinite(s.inequality_target) && std::isfinite(p.robust.scale) && std::isfinite(p.robust.cutoff) &&
-         std::isfinite(p.root_prior) && p.root_prior >= 0.0;
+         std::isfinite(p.root_prior) && p.root_prior >= 0.0 && (!p.depth_noise || valid_depth_noise(*p.depth_noise));
 }
 
 }  // namespace
@@ -46,7 +52,8 @@ struct Tracker::Impl {
     if (params.max_iterations < 0 || params.refit_iterations < 0 || params.halvings < 0 || params.limit_corrections < 0 ||
         !finite_params(params)) {
       throw InvalidInputError(
-          "tracker: iterations, halvings and limit corrections must be ≥ 0, every parameter finite and the root prior ≥ 0");
+          "tracker: iterations, halvings and limit corrections must be ≥ 0, every parameter finite, the root prior ≥ 0, and the depth "
+          "noise's axis non-zero, focal length, baseline and surface sigma > 0 and disparity sigma ≥ 0");
     }
     if (!model) return;
     const kinematics::Body& body = soft.body();
@@ -226,14 +233,42 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
     return v;
   };
 
-  // Per-point normalisation (metric residuals): r_i ← D_i · scale_i, scale_i = 1 / |∇_x D_i|.
+  // Per-point normalisation (metric residuals): r_i ← ψ_i · scale_i, scale_i = 1 / |∇_x ψ_i|,
+  // ψ_i = D_i, or SoftBody::radial(D_i) (radial_residuals), whose rows are ψ'(D_i) ∂D_i/∂θ.
   // A trial is evaluated with its Jacobian at once (the first trial is usually accepted) into
   // the *_trial buffers, its cost taken with the current scale; an accepted trial's evaluation
   // then becomes the current one, exactly what evaluating again at the new pose would give.
-  VectorXd scale = VectorXd::Ones(kept), gradient_norms, d_trial(kept), norms_trial;
+  const bool radial = p.metric_residuals && p.radial_residuals;
+  VectorXd scale = VectorXd::Ones(kept), slope = VectorXd::Ones(kept), gradient_norms, d_trial(kept), norms_trial;
   MatrixXd J_trial(kept, n);
+  // Depth noise: per point its σ_Z and viewing direction (the points do not move); the skin's
+  // gradients at the evaluated pose.
+  const std::optional<DepthNoise>& noise = p.depth_noise;
+  VectorXd sigma_z;
+  Eigen::Matrix3Xd ray, gradients, gradients_trial;
+  if (noise) {
+    const Eigen::Vector3d axis = noise->axis.normalized();
+    sigma_z.resize(kept);
+    ray.resize(3, kept);
+    for (Eigen::Index i = 0; i < kept; ++i) {
+      const Eigen::Vector3d v = x.col(i) - noise->centre;
+      const double length = v.norm();
+      const double depth = v.dot(axis) > 0.0 ? v.dot(axis) : length;
+      sigma_z[i] = depth * depth * noise->sigma_d_px / (noise->focal_px * noise->baseline_m);
+      ray.col(i) = length > 0.0 ? Eigen::Vector3d(v / length) : Eigen::Vector3d::Zero();
+    }
+  }
   auto evaluate_raw = [&](VectorXd& d, MatrixXd& jac, VectorXd& norms) {
-    m.soft.evaluate(data, x, d, jac, p.metric_residuals ? &norms : nullptr);
+    m.soft.evaluate(data, x, d, jac, p.metric_residuals ? &norms : nullptr, noise ? &gradients_trial : nullptr);
+  };
+  // ψ(D) of raw distances, into `out` (which may be `d`).
+  auto residual_of = [&](const VectorXd& d, VectorXd& out, VectorXd* slopes) {
+    out.resize(d.size());
+    for (Eigen::Index i = 0; i < d.size(); ++i) {
+      double k = 1.0;
+      out[i] = m.soft.radial(d[i], &k);
+      if (slopes != nullptr) (*slopes)[i] = k;
+    }
   };
   // r, J and w from a raw evaluation (D and ∂D/∂θ), taking its scale.
   auto adopt = [&](VectorXd& d, MatrixXd& jac, VectorXd& norms) {
@@ -241,11 +276,22 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
     J.swap(jac);
     if (p.metric_residuals) {
       gradient_norms.swap(norms);
-      scale = gradient_norms.cwiseMax(p.min_gradient).cwiseInverse();
+      if (radial) residual_of(r, r, &slope);
+      scale = slope.cwiseProduct(gradient_norms).cwiseMax(p.min_gradient).cwiseInverse();
       r.array() *= scale.array();
-      J = scale.asDiagonal() * J;
+      J = scale.cwiseProduct(slope).asDiagonal() * J;
     }
     robust_weights(r, p.robust, w);
+    if (noise) {
+      gradients.swap(gradients_trial);
+      const double s2 = noise->surface_sigma * noise->surface_sigma;
+      for (Eigen::Index i = 0; i < kept; ++i) {
+        const double g = gradients.col(i).norm();
+        if (!(g > 0.0)) continue;
+        const double along = sigma_z[i] * gradients.col(i).dot(ray.col(i)) / g;  // σ_Z (n·v)
+        w[i] *= s2 / (s2 + along * along);
+      }
+    }
   };
   auto evaluate = [&]() {
     evaluate_raw(d_trial, J_trial, norms_trial);
@@ -313,7 +359,12 @@ FrameFit Tracker::fit(const BodyPose& start, const Eigen::Ref<const Eigen::Matri
         }
         place(trial);
         evaluate_raw(d_trial, J_trial, norms_trial);
-        r_trial = d_trial.cwiseProduct(scale);
+        if (radial) {
+          residual_of(d_trial, r_trial, nullptr);
+          r_trial.array() *= scale.array();
+        } else {
+          r_trial = d_trial.cwiseProduct(scale);
+        }
         trial_cost = weighted_cost(r_trial);
         if (trial_cost < cost && trial_violation <= allowed) {
           taken = true;

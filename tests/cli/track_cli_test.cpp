@@ -5,6 +5,8 @@
 // UpperLeg/LowerLeg/Foot per side, centimetres, T-pose rest, 60 frames at 30 fps of both arms
 // slowly abducting and bending) and a small model of the synthetic subject (synth + learn).
 #include <gtest/gtest.h>
+
+#include <fstream>
 #include <unistd.h>
 
 #include <algorithm>
@@ -231,6 +233,7 @@ TEST_F(TrackCli, TrackWritesCsvBvhAndJsonThatAgree) {
 }
 
 TEST_F(TrackCli, NoLimitsTracksAndStillReportsTheLimits) {
+  auto held_root_json = [&](const std::string& seq, const std::string& m) { return parse_object(ok({"track", seq, "--model", m, "--json"})); };
   const std::string seq = sequence(), m = model();
   const std::string csv_path = path("free.csv");
   const json j = parse_object(ok({"track", seq, "--model", m, "--csv", csv_path, "--no-limits", "--json"}));
@@ -282,6 +285,42 @@ TEST_F(TrackCli, NoLimitsTracksAndStillReportsTheLimits) {
   const Result bad_starts = run({"track", seq, "--model", m, "--starts", "4"});
   EXPECT_NE(bad_starts.code, 0);
   EXPECT_TRUE(contains(bad_starts.err, "--starts")) << describe(bad_starts);
+  // With --depth-noise the rig's noise is read from the sequence folder's sequence.json; the
+  // residuals are radial with --radial-residuals; each changes the fit.
+  const json plain = held_root_json(seq, m);
+  EXPECT_EQ(plain.value("depth_noise", true), false);
+  EXPECT_EQ(plain.value("radial_residuals", true), false);
+  const json weighted = parse_object(ok({"track", seq, "--model", m, "--depth-noise", "--json"}));
+  EXPECT_EQ(weighted.value("depth_noise", false), true);
+  EXPECT_NE(weighted.value("elbow_error_mm", -1.0), plain.value("elbow_error_mm", -1.0));
+  const json radial = parse_object(ok({"track", seq, "--model", m, "--radial-residuals", "--json"}));
+  EXPECT_EQ(radial.value("radial_residuals", false), true);
+  EXPECT_NE(radial.value("elbow_error_mm", -1.0), plain.value("elbow_error_mm", -1.0));
+  const Result bad_sigma = run({"track", seq, "--model", m, "--depth-noise", "--surface-sigma", "0"});
+  EXPECT_NE(bad_sigma.code, 0);
+  EXPECT_TRUE(contains(bad_sigma.err, "--surface-sigma")) << describe(bad_sigma);
+  // Every frame from its true pose (a diagnostic).
+  const json from_truth = parse_object(ok({"track", seq, "--model", m, "--prediction", "truth", "--json"}));
+  EXPECT_EQ(from_truth.value("frames", -1), 5);
+  // A malformed camera in sequence.json is named with its place, and nothing is written.
+  const std::string broken = path("broken_seq");
+  fs::create_directories(broken);
+  for (const char* f : {"clouds.jlpc", "subject.json"}) fs::copy_file(fs::path(seq) / f, fs::path(broken) / f);
+  json meta = json::parse(slurp(fs::path(seq) / "sequence.json"));
+  meta["camera"]["focal_px"] = "525";
+  {
+    std::ofstream out(fs::path(broken) / "sequence.json");
+    out << meta.dump();
+  }
+  const Result bad_camera = run({"track", broken, "--model", m, "--depth-noise", "--csv", path("broken.csv")});
+  EXPECT_NE(bad_camera.code, 0);
+  EXPECT_TRUE(contains(bad_camera.err, "/camera/focal_px")) << describe(bad_camera);
+  EXPECT_FALSE(fs::exists(path("broken.csv")));
+  EXPECT_EQ(run({"track", broken, "--model", m, "--json"}).code, 0);  // the camera is read only for --depth-noise
+  fs::remove(fs::path(broken) / "sequence.json");
+  const Result no_rig = run({"track", broken, "--model", m, "--depth-noise"});
+  EXPECT_NE(no_rig.code, 0);
+  EXPECT_TRUE(contains(no_rig.err, "sequence.json")) << describe(no_rig);
   const Result bad_prediction = run({"track", seq, "--model", m, "--prediction", "linear"});
   EXPECT_NE(bad_prediction.code, 0);
   EXPECT_TRUE(contains(bad_prediction.err, "--prediction")) << describe(bad_prediction);

@@ -155,6 +155,46 @@ TEST(SoftBodyField, SkinOfAnIsolatedMetaballIsItsEllipsoid) {
   EXPECT_EQ(sb.distance(p.data, Vector3d(std::nan(""), 0.0, 0.0)).distance, 0.5);
 }
 
+// The radial residual ψ(D) / |∇ψ| (SoftBody::radial, the tracker's default) is the Euclidean
+// distance to a spherical metaball's skin, inside and out; D / |∇D| is not, away from the skin.
+TEST(SoftBodyField, RadialResidualIsTheDistanceToASphericalMetaball) {
+  kin::JointSpec root;
+  root.name = "root";
+  root.type = kin::JointType::kFixed;
+  root.offset = {0.1, 0.2, 2.0};
+  tr::Metaball m;
+  m.semi_axes = Vector3d::Constant(0.05);
+  const tr::SoftBody sb(kin::Body({root}), {m});
+  const Posed p = place(sb, sb.body().neutral_pose());
+  const Vector3d C = p.kin.point(0, m.centre);
+  const Vector3d u = Vector3d(0.3, -0.5, 0.8).normalized();
+  double taubin_at_two = 0.0;
+  // From ρ = 0.5 (the radial branch's inner end) to just inside the support (2.5).
+  for (const double rho : {0.5, 0.6, 0.8, 0.95, 1.0, 1.05, 1.3, 1.7, 2.0, 2.4}) {
+    const tr::PointDistance d = sb.distance(p.data, C + rho * 0.05 * u);
+    double slope = 0.0;
+    const double psi = sb.radial(d.distance, &slope);
+    EXPECT_NEAR(psi, rho - 1.0, 1e-9) << rho;
+    EXPECT_NEAR(psi / (slope * d.gradient.norm()), (rho - 1.0) * 0.05, 1e-9) << rho;
+    // The slope is dψ/dD (central differences in D).
+    const double h = 1e-6;
+    EXPECT_NEAR(slope, (sb.radial(d.distance + h) - sb.radial(d.distance - h)) / (2.0 * h), 1e-5 * slope) << rho;
+    if (rho == 2.0) taubin_at_two = d.distance / d.gradient.norm();
+  }
+  EXPECT_GT(taubin_at_two, 2.0 * 0.05);  // D / |∇D| at one radius outside: more than twice it
+  // Deeper than ρ² = ¼ and where overlapping fields exceed 1, ψ continues, increasing and C¹.
+  double previous = -1e300;
+  for (double d = -0.9; d < 0.5; d += 0.01) {
+    double slope = 0.0;
+    const double psi = sb.radial(d, &slope);
+    EXPECT_GT(psi, previous) << d;
+    EXPECT_GT(slope, 0.0) << d;
+    EXPECT_TRUE(std::isfinite(psi) && std::isfinite(slope)) << d;
+    previous = psi;
+  }
+  EXPECT_NEAR(sb.radial(0.5), sb.params().support - 1.0, 1e-12);  // beyond the support
+}
+
 TEST(SoftBodyDistance, VanishesOnSkinPointsOfTheSummedFieldAndHasTheRightSignAcrossIt) {
   std::mt19937_64 rng(21);
   for (const tr::Attachment a : {tr::Attachment::kSum, tr::Attachment::kNearestSegment}) {
@@ -241,6 +281,15 @@ TEST(SoftBodyDistance, BulkEvaluationMatchesSinglePointsInBothLayouts) {
   EXPECT_EQ((r - r2).cwiseAbs().maxCoeff(), 0.0);
   EXPECT_EQ((r - r3).cwiseAbs().maxCoeff(), 0.0);
   for (int i = 0; i < m; i += 7) EXPECT_EQ(r[i], sb.distance(p.data, X.col(i)).distance);
+  // The optional per-point gradients are distance()'s, and their norms the norms' output.
+  Eigen::VectorXd norms;
+  Eigen::Matrix3Xd gradients;
+  sb.evaluate(p.data, X, r2, J, &norms, &gradients);
+  ASSERT_EQ(gradients.cols(), m);
+  for (int i = 0; i < m; i += 7) {
+    EXPECT_EQ((gradients.col(i) - sb.distance(p.data, X.col(i)).gradient).norm(), 0.0) << i;
+    EXPECT_EQ(norms[i], gradients.col(i).norm()) << i;
+  }
   // A point no metaball reaches has D = L and a zero row.
   int far = 0;
   for (int i = 0; i < m; ++i)

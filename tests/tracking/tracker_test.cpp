@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <random>
 
@@ -124,6 +125,54 @@ TEST(Tracker, OutliersFarFromTheBodyDoNotMoveIt) {
   const jt::FrameFit fit = tracker.fit(truth, points);
   EXPECT_LT(worst_error(body, fit.pose, truth), 0.005);
   EXPECT_EQ(fit.inliers, 3000);
+}
+
+// Stereo points are off along their viewing rays (σ_Z ≈ 2 cm at 2.5 m for the benchmark's rig).
+// Weighting them by that noise (TrackerParams::depth_noise) keeps a fit that starts at the truth
+// nearer to it than weighting them alike, which lets the noisy points on skin facing the camera
+// push the limbs along the rays.
+TEST(Tracker, DepthNoiseWeightsKeepTheFitNearerTheTruth) {
+  const jt::SoftBody soft = jt::upper_body_soft_body();
+  const jk::Body& body = soft.body();
+  double with_noise_model = 0.0, alike = 0.0;
+  for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+    const jk::BodyPose truth = valid_pose(body, 20 + seed);
+    jt::DepthNoise rig;
+    rig.centre = truth.root_translation + Eigen::Vector3d(2.5, 0.0, 0.0);  // the body faces +x
+    rig.axis = -Eigen::Vector3d::UnitX();
+    // The skin seen from the camera (the side facing it; occlusion ignored), each point moved
+    // along its ray by the rig's depth noise.
+    const Eigen::Matrix3Xd skin = jt::skin_points(soft, truth, 8000, 30 + seed);
+    jk::BodyData kin;
+    jt::SoftBodyData data;
+    jk::forward_kinematics(body, truth, kin);
+    soft.prepare(kin, data);
+    std::mt19937_64 rng(40 + seed);
+    std::normal_distribution<double> gauss(0.0, 1.0);
+    Eigen::Matrix3Xd points(3, skin.cols());
+    Eigen::Index kept = 0;
+    for (Eigen::Index i = 0; i < skin.cols(); ++i) {
+      const Eigen::Vector3d x = skin.col(i);
+      const Eigen::Vector3d ray = (x - rig.centre).normalized();
+      if (soft.distance(data, x).gradient.dot(ray) >= 0.0) continue;  // faces away
+      const double depth = (x - rig.centre).dot(rig.axis);
+      const double sigma_z = depth * depth * rig.sigma_d_px / (rig.focal_px * rig.baseline_m);
+      points.col(kept++) = x + sigma_z * gauss(rng) * ray;
+    }
+    points.conservativeResize(3, kept);
+    ASSERT_GT(kept, 2500);
+    jt::TrackerParams p = unconstrained();
+    const jt::Tracker plain(soft, nullptr, p);
+    p.depth_noise = rig;
+    const jt::Tracker weighted(soft, nullptr, p);
+    const double e_weighted = worst_error(body, weighted.fit(truth, points).pose, truth);
+    const double e_plain = worst_error(body, plain.fit(truth, points).pose, truth);
+    std::printf("[ depth noise ] seed %d: worst arm joint %.1f mm weighted by the rig's noise, %.1f mm alike\n", static_cast<int>(seed),
+                1e3 * e_weighted, 1e3 * e_plain);
+    with_noise_model += e_weighted;
+    alike += e_plain;
+  }
+  EXPECT_LT(with_noise_model, 0.8 * alike);
 }
 
 // The paper's point in miniature: data of an impossible arm (the elbow bent backwards). The
@@ -287,6 +336,15 @@ TEST(Tracker, RejectsMismatchedJointsAndParameters) {
   jt::TrackerParams bad_corrections;
   bad_corrections.limit_corrections = -1;
   EXPECT_THROW(jt::Tracker(jt::upper_body_soft_body(), nullptr, bad_corrections), jl::InvalidInputError);
+  for (int k = 0; k < 4; ++k) {
+    jt::TrackerParams bad_rig;
+    bad_rig.depth_noise = jt::DepthNoise{};
+    if (k == 0) bad_rig.depth_noise->axis.setZero();
+    if (k == 1) bad_rig.depth_noise->baseline_m = 0.0;
+    if (k == 2) bad_rig.depth_noise->surface_sigma = -0.01;
+    if (k == 3) bad_rig.depth_noise->centre.x() = std::nan("");
+    EXPECT_THROW(jt::Tracker(jt::upper_body_soft_body(), nullptr, bad_rig), jl::InvalidInputError) << k;
+  }
   const jt::Tracker tracker(jt::upper_body_soft_body(), arm_model());
   jk::BodyPose wrong = tracker.body().neutral_pose();
   wrong.joints.pop_back();

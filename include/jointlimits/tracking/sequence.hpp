@@ -105,11 +105,15 @@ enum class Prediction {
   /// keep their full velocity; a chain already invalid at θ_{k−1} keeps its own. Without
   /// enforcement (TrackerParams::enforce_limits false), the same as kConstantVelocity.
   kWithinLimits,
+  /// Every frame, frame 0 too, starts at its true pose (track_sequence needs the truth): a
+  /// diagnostic of the data term, what a fit makes of each cloud from the right answer, without
+  /// the losses of tracking. predict() refuses it.
+  kTruth,
 };
 
 /// The start pose of a frame from the two results before it (`before` = θ_{k−2}, `last` =
 /// θ_{k−1}) under `prediction` (track_sequence's rule for frames k ≥ 2).
-/// @throws InvalidInputError if a pose does not fit the tracker's body.
+/// @throws InvalidInputError if a pose does not fit the tracker's body, or prediction is kTruth.
 [[nodiscard]] kinematics::BodyPose predict(const Tracker& tracker, const kinematics::BodyPose& before, const kinematics::BodyPose& last,
                                            Prediction prediction);
 
@@ -144,8 +148,8 @@ struct SequenceBody {
 /// one under kConstantVelocity, and under kWithinLimits whenever no arm was shortened (always
 /// without enforcement). Each start fitted costs a fit; they run in parallel on the hardware
 /// threads, and the result does not depend on them (docs/tracking.md, "Several starts").
-/// @throws InvalidInputError if truth is given with another frame count, starts is not 1–3, or
-///         as Tracker::fit.
+/// @throws InvalidInputError if truth is given with another frame count, starts is not 1–3,
+///         prediction is kTruth without the truth, or as Tracker::fit.
 [[nodiscard]] TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& start,
                                       const std::vector<io::CloudFrame>& clouds, const SequenceTruth* truth = nullptr,
                                       Prediction prediction = Prediction::kWithinLimits, int starts = 1);

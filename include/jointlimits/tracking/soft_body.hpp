@@ -102,6 +102,16 @@ class SoftBody {
   [[nodiscard]] double kappa() const { return kappa_; }
   /// g(ρ²): 1 at 0, L at 1, 0 from ρ_c² on; continuous and decreasing.
   [[nodiscard]] double kernel(double rho2) const;
+  /// The radial distance ψ(D) = ρ − 1, ρ the ellipsoidal radius at which one metaball's field
+  /// equals F = L − D (g(ρ²) = F, inverted): for a point reached by a single metaball, ψ is
+  /// exactly its ellipsoidal radius minus 1, so ψ / |∇_x ψ| is the exact Euclidean distance to
+  /// a spherical metaball's skin, inside and out, where D / |∇_x D| overestimates it far from
+  /// the skin (docs/tracking.md, "Depth noise and radial residuals"). ψ(0) = 0 and ψ'(D) > 0 everywhere, so
+  /// ψ / |∇_x ψ| and D / |∇_x D| agree to first order at the skin. Where F exceeds 1 (overlapping metaballs) or ρ² < ¼, ρ continues
+  /// as ¼ + ρ² (C¹ at ρ² = ¼). Beyond the support (F = 0) ψ = ρ_c − 1, and `slope` is that of
+  /// the last finite point (a point there has no gradient anyway).
+  /// @param slope  if not null, receives dψ/dD.
+  [[nodiscard]] double radial(double d, double* slope = nullptr) const;
 
   /// Places the metaballs at the pose that `kin` was computed for (kinematics::forward_kinematics
   /// of this body). @throws InvalidInputError if `kin` does not fit the body.
@@ -118,9 +128,11 @@ class SoftBody {
   /// r as residuals(), and J_D_theta (m × n): row i = ∂D(x_i, Θ)/∂θ in the body's tangent layout.
   /// Column-major storage (solver::Task::jacobian) or row-major; every entry is written.
   /// @throws InvalidInputError if r.size() != m, J is not m × body().dof(), or data does not fit.
-  /// With `gradient_norms`, also |∂D(x_i)/∂x| per point (resized to m), for metric residuals.
+  /// With `gradient_norms`, also |∂D(x_i)/∂x| per point (resized to m), for metric residuals;
+  /// with `gradients`, ∂D(x_i)/∂x itself (world, per metre; resized to 3 × m; 0 where no
+  /// metaball reaches x_i).
   void evaluate(const SoftBodyData& data, const Eigen::Ref<const Eigen::Matrix3Xd>& points, Eigen::Ref<Eigen::VectorXd> r,
-                Eigen::Ref<Eigen::MatrixXd> J, Eigen::VectorXd* gradient_norms = nullptr) const;
+                Eigen::Ref<Eigen::MatrixXd> J, Eigen::VectorXd* gradient_norms = nullptr, Eigen::Matrix3Xd* gradients = nullptr) const;
   void evaluate(const SoftBodyData& data, const Eigen::Ref<const Eigen::Matrix3Xd>& points, Eigen::Ref<Eigen::VectorXd> r,
                 Eigen::Ref<RowMajorMatrixXd> J) const;
 
@@ -141,7 +153,7 @@ class SoftBody {
   void write_row(const SoftBodyData& data, const Eigen::Vector3d& x, int last, Scratch& s, Matrix& J, Eigen::Index row) const;
   template <class Matrix>
   void evaluate_impl(const SoftBodyData& data, const Eigen::Ref<const Eigen::Matrix3Xd>& points, Eigen::Ref<Eigen::VectorXd> r, Matrix& J,
-                     Eigen::VectorXd* gradient_norms) const;
+                     Eigen::VectorXd* gradient_norms, Eigen::Matrix3Xd* gradients) const;
 
   kinematics::Body body_;
   std::vector<Metaball> metaballs_;

@@ -34,6 +34,7 @@
 /// Thread-safety: a Tracker is immutable; fit() may run concurrently.
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -45,6 +46,23 @@
 #include "jointlimits/tracking/soft_body.hpp"
 
 namespace jointlimits::tracking {
+
+/// A stereo rig's depth noise, for the data term's weights (docs/tracking.md, "Depth noise and radial residuals"). A
+/// stereo point is off mostly along its viewing ray: σ_Z = Z² σ_d / (f B) at depth Z (disparity
+/// noise σ_d in pixels, focal length f in pixels, baseline B), against `surface_sigma` in every
+/// direction (the lateral error and the body's mismatch with the skin). Its error along the
+/// skin's normal n then has the variance σ_s² + σ_Z² (n·v)², v the ray's direction, and the
+/// point's weight is multiplied by σ_s² / (σ_s² + σ_Z² (n·v)²): a point on skin that faces the
+/// camera, whose depth noise moves it across the skin, counts less than one at a silhouette,
+/// whose depth noise moves it along the skin.
+struct DepthNoise {
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();  ///< the reference camera's centre, world, metres
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitZ();   ///< its optical axis, world (normalised on use)
+  double focal_px = 525.0;
+  double baseline_m = 0.12;
+  double sigma_d_px = 0.2;
+  double surface_sigma = 0.002;  ///< σ_s, metres (chosen on clips outside the benchmark's, docs/tracking.md)
+};
 
 struct TrackerParams {
   /// Solver settings of each step: damping (min_damping is the Levenberg–Marquardt floor of the
@@ -71,6 +89,16 @@ struct TrackerParams {
   /// false: the algebraic D itself (dimensionless; set `robust` in units of D).
   bool metric_residuals = true;
   double min_gradient = 1.0;  ///< per metre: |∇_x D| floor of the normalisation
+  /// With metric_residuals: the residual is ψ(D) / |∇_x ψ(D)| (SoftBody::radial), the exact
+  /// distance to an isolated spherical metaball inside and out, instead of D / |∇_x D|, which
+  /// overestimates it away from the skin (2.6 times at twice the radius). The Jacobian rows stay
+  /// ∂D/∂θ / |∇_x D|: only the residuals' values change. Off by default: on the stereo benchmark
+  /// it tracked no better (docs/tracking.md, "Depth noise and radial residuals").
+  bool radial_residuals = false;
+  /// The stereo rig's depth noise (DepthNoise); none (the default): every point weighted alike.
+  /// From the true pose it halves the fit's error on the stereo benchmark, but tracks are lost
+  /// more often (docs/tracking.md, "Depth noise and radial residuals").
+  std::optional<DepthNoise> depth_noise;
   /// A prior on the root (thorax) pulling it towards the start pose (the prediction), as rows
   /// of the data level: √m · root_prior · (θ_root ⊖ θ_start), m the number of points; per radian
   /// of rotation and per metre of translation, in the residuals' unit. The trunk's orientation is
