@@ -66,7 +66,8 @@ std::optional<tracking::DepthNoise> metadata_depth_noise(const std::string& fold
     return v.get<double>();
   };
   auto member = [&](const nlohmann::json& v, const char* key, const std::string& pointer) -> const nlohmann::json& {
-    if (!v.is_object() || !v.contains(key)) throw DataError(where + ": " + pointer + ": missing");
+    if (!v.is_object()) throw DataError(where + ": " + pointer.substr(0, pointer.rfind('/')) + ": expected an object");
+    if (!v.contains(key)) throw DataError(where + ": " + pointer + ": missing");
     return v.at(key);
   };
   const nlohmann::json& cam = member(*j, "camera", "/camera");
@@ -250,7 +251,7 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     const std::string subject_path = st->subject.empty() ? (fs::path(st->sequence) / "subject.json").string() : st->subject;
     const tracking::SequenceTruth truth = tracking::read_truth(subject_path);
     if (truth.poses.empty()) throw InvalidInputError(subject_path + ": no frame");
-    tracking::TrackerParams params;
+    tracking::TrackerParams params{};
     params.enforce_limits = !st->no_limits;
     params.max_iterations = st->iterations;
     params.refit_iterations = st->refit;
