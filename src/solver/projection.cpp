@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <limits>
 #include <map>
 #include <optional>
@@ -19,6 +20,14 @@ namespace jointlimits::solver {
 namespace {
 
 using limits::JointPose;
+
+// Angles are periodic (docs/conventions.md: Euler angles in (−π, π]): a − b wrapped to [−π, π],
+// and an angle brought into (−π, π].
+double wrapped(double d) { return std::remainder(d, 2.0 * std::numbers::pi); }
+double canonical(double a) {
+  const double w = wrapped(a);
+  return w <= -std::numbers::pi ? w + 2.0 * std::numbers::pi : w;
+}
 
 // A k-d tree over one joint's primitive centres: unit quaternions (both signs) for 3 DOF, the
 // angles for 2 DOF. Empty for interval joints.
@@ -45,7 +54,15 @@ class CentreIndex {
     }
     if (cloud_.data.empty()) return;
     if (cloud_.dims == 4) tree4_ = make_tree<4>();
-    if (cloud_.dims == 2) tree2_ = make_tree<2>();
+    if (cloud_.dims == 2) {
+      tree2_ = make_tree<2>();
+      for (std::size_t i = 0; i < cloud_.data.size(); i += 2) {
+        for (std::size_t a = 0; a < 2; ++a) {
+          lo_[a] = std::min(lo_[a], cloud_.data[i + a]);
+          hi_[a] = std::max(hi_[a], cloud_.data[i + a]);
+        }
+      }
+    }
   }
 
   [[nodiscard]] bool empty() const { return tree4_ == nullptr && tree2_ == nullptr; }
@@ -72,10 +89,61 @@ class CentreIndex {
     result.init(idx.data(), d2.data());
     if (tree4_ != nullptr) {
       tree4_->findNeighbors(result, query, nanoflann::SearchParams(32));
+      for (std::size_t i = 0; i < result.size(); ++i) out.push_back(centre(idx[i], p.dof));
+      return;
+    }
+    // Angles: the nearest on the torus (each angle periodic). The query's images shifted by ±2π
+    // are searched too where the centres' bounding box is nearer to them than the k-th found.
+    struct Found {
+      double d2;
+      std::size_t index;
+      bool operator<(const Found& o) const { return d2 < o.d2 || (d2 == o.d2 && index < o.index); }
+    };
+    core::InlineVector<Found, 64> found;
+    auto take = [&](std::size_t n) {
+      for (std::size_t i = 0; i < n; ++i) {
+        bool seen = false;
+        for (Found& f : found) {
+          if (f.index == idx[i]) {
+            f.d2 = std::min(f.d2, d2[i]);
+            seen = true;
+          }
+        }
+        if (!seen) found.push_back({d2[i], idx[i]});
+      }
+      std::sort(found.begin(), found.end());
+      if (found.size() > k) found.resize(k);
+    };
+    if (k == size()) {
+      for (std::size_t i = 0; i < k; ++i) {
+        const double* c = cloud_.data.data() + 2 * i;
+        const double a = wrapped(query[0] - c[0]), b = wrapped(query[1] - c[1]);
+        found.push_back({a * a + b * b, i});
+      }
+      std::sort(found.begin(), found.end());
     } else {
       tree2_->findNeighbors(result, query, nanoflann::SearchParams(32));
+      take(result.size());
+      constexpr double kTurn = 2.0 * std::numbers::pi;
+      for (int sx = -1; sx <= 1; ++sx) {
+        for (int sy = -1; sy <= 1; ++sy) {
+          if (sx == 0 && sy == 0) continue;
+          const double image[2] = {query[0] + kTurn * sx, query[1] + kTurn * sy};
+          double box2 = 0.0;
+          for (int a = 0; a < 2; ++a) {
+            const double over = std::max({lo_[a] - image[a], 0.0, image[a] - hi_[a]});
+            box2 += over * over;
+          }
+          const double worst = found.size() < k ? std::numeric_limits<double>::infinity() : found.back().d2;
+          if (!(box2 < worst)) continue;
+          nanoflann::KNNResultSet<double> more(k);
+          more.init(idx.data(), d2.data());
+          tree2_->findNeighbors(more, image, nanoflann::SearchParams(32));
+          take(more.size());
+        }
+      }
     }
-    for (std::size_t i = 0; i < result.size(); ++i) out.push_back(centre(idx[i], p.dof));
+    for (const Found& f : found) out.push_back(centre(f.index, p.dof));
   }
 
   [[nodiscard]] JointPose centre(std::size_t i, int dof) const {
@@ -126,14 +194,29 @@ class CentreIndex {
     cloud_.data.swap(ordered);
   }
   Cloud cloud_;
+  double lo_[2] = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};  // 2 DOF: the centres' box
+  double hi_[2] = {-std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()};
   std::unique_ptr<Tree<4>> tree4_;  // 3 DOF
   std::unique_ptr<Tree<2>> tree2_;  // 2 DOF
 };
 
 
+
+// Rotation angle for 3 DOF; for angles the Euclidean norm of their wrapped differences (on the
+// torus: 179° and −179° are 2° apart).
 double distance(const JointPose& a, const JointPose& b) {
   if (a.dof == 3) return rotation::angular_distance(a.rotation, b.rotation);
-  return (a.angles.head(a.dof) - b.angles.head(b.dof)).norm();
+  double s = 0.0;
+  for (int k = 0; k < a.dof; ++k) s += wrapped(a.angles[k] - b.angles[k]) * wrapped(a.angles[k] - b.angles[k]);
+  return std::sqrt(s);
+}
+
+// The angles of every angle joint brought into (−π, π] (after a step in the tangent space).
+void canonical_angles(std::vector<JointPose>& poses) {
+  for (JointPose& p : poses) {
+    if (p.dof == 3) continue;
+    for (int k = 0; k < p.dof; ++k) p.angles[k] = canonical(p.angles[k]);
+  }
 }
 
 // The geodesic from a to b: slerp for 3 DOF (b's sign aligned with a's), a straight segment
@@ -143,7 +226,11 @@ double distance(const JointPose& a, const JointPose& b) {
 class Geodesic {
  public:
   Geodesic(const JointPose& a, const JointPose& b) : a_(a), b_(b) {
-    if (a.dof != 3) return;
+    if (a.dof != 3) {
+      // The shorter way round each angle: b's nearest image.
+      for (int k = 0; k < a.dof; ++k) b_.angles[k] = a.angles[k] + wrapped(b.angles[k] - a.angles[k]);
+      return;
+    }
     if (a.rotation.dot(b_.rotation) < 0.0) b_.rotation.coeffs() = -b_.rotation.coeffs();
     const double d = std::abs(a.rotation.dot(b_.rotation));
     linear_ = d >= 1.0 - std::numeric_limits<double>::epsilon();
@@ -161,6 +248,7 @@ class Geodesic {
       p.rotation.coeffs() = (s0 * a_.rotation.coeffs() + s1 * b_.rotation.coeffs()).normalized();
     } else {
       p.angles = (1.0 - t) * a_.angles + t * b_.angles;
+      for (int k = 0; k < p.dof; ++k) p.angles[k] = canonical(p.angles[k]);
     }
     return p;
   }
@@ -219,7 +307,13 @@ struct Projector::Impl {
     if (const limits::Interval* r = lim.as_interval()) {
       // Own interval clamped, then evenly spaced points of it (a conditioned interval child).
       JointPose c = start;
-      c.angles[0] = std::clamp(start.angles[0], r->lower, r->upper);
+      const double a = canonical(start.angles[0]);
+      if (a < r->lower || a > r->upper) {
+        // Outside: the nearer end, the shorter way round.
+        c.angles[0] = std::abs(wrapped(a - r->lower)) <= std::abs(wrapped(a - r->upper)) ? r->lower : r->upper;
+      } else {
+        c.angles[0] = a;
+      }
       candidates.push_back(c);
       constexpr int kSteps = 64;
       for (int i = 0; i <= kSteps; ++i) {
@@ -320,7 +414,7 @@ struct Projector::Impl {
         data.error.segment<3>(o) = -phi;
       } else {
         data.jacobian.block(o, o, d, d).setIdentity();
-        data.error.segment(o, d) = input[j].angles.head(d) - poses[j].angles.head(d);
+        for (int k = 0; k < d; ++k) data.error[o + k] = wrapped(input[j].angles[k] - poses[j].angles[k]);
       }
     }
   }
@@ -363,6 +457,7 @@ struct Projector::Impl {
       const StepResult step = solver::priority_step(levels, n, params.solver);
       if (step.delta.size() != n || !step.delta.allFinite() || step.delta.norm() > params.solver.max_step) return false;
       tasks.apply(trial, step.delta);
+      canonical_angles(trial);
       if (tasks.valid(trial)) {
         poses.swap(trial);
         return true;
@@ -441,6 +536,7 @@ struct Projector::Impl {
       for (int h = 0; h <= params.max_halvings; ++h, delta *= 0.5, scale *= 0.5) {
         trial = poses;
         tasks.apply(trial, delta);
+        canonical_angles(trial);
         bool trial_valid = false;
         const double m = merit(trial, trial_valid);
         if (m < current) {

@@ -277,7 +277,9 @@ TEST_F(TrackCli, NoLimitsTracksAndStillReportsTheLimits) {
   for (std::size_t k = 0; k < sc.rows.size(); ++k) {
     const std::string& start = sc.rows[k][sc.column("start")];
     EXPECT_TRUE(start == "0" || start == "1" || start == "2") << start;
-    if (k < 2) EXPECT_EQ(start, "0") << k;
+    if (k < 2) {
+      EXPECT_EQ(start, "0") << k;
+    }
     restarted += start != "0" ? 1 : 0;
   }
   EXPECT_EQ(restarted, three.value("restarted_frames", -1));

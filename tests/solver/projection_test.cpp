@@ -43,8 +43,15 @@ std::vector<JointPose> random_arm(std::mt19937_64& rng) {
   return {JointPose::of_rotation(jl::testing::random_rotation(rng)), JointPose::of_angles(-1.0 + 4.2 * u(rng), -2.2 + 4.3 * u(rng))};
 }
 
+// The rotation angle for 3 DOF; for angles the norm of their differences the shorter way round.
 double move_of(const JointPose& a, const JointPose& b) {
-  return a.dof == 3 ? jl::rotation::angular_distance(a.rotation, b.rotation) : (a.angles - b.angles).norm();
+  if (a.dof == 3) return jl::rotation::angular_distance(a.rotation, b.rotation);
+  double s = 0.0;
+  for (int k = 0; k < a.dof; ++k) {
+    const double d = std::fmod(std::abs(a.angles[k] - b.angles[k]), 2.0 * M_PI);
+    s += std::pow(std::min(d, 2.0 * M_PI - d), 2);
+  }
+  return std::sqrt(s);
 }
 
 }  // namespace
@@ -166,6 +173,38 @@ TEST(Projection, EveryUniformRandomPoseBecomesValidAndTheModelAgrees) {
   }
   EXPECT_GT(invalid, 300);
   EXPECT_EQ(made, invalid);
+}
+
+// Angles are periodic: an elbow flexed past 180° (written as a negative angle, in (−π, π]) is
+// brought back the shorter way round, over the seam, to the top of its range, not across the
+// whole range to its bottom.
+TEST(Projection, AnglesMoveTheShorterWayRound) {
+  const jl::solver::Projector proj(arm_model(), kArm);
+  const jl::synthetic::SyntheticArm arm;
+  std::mt19937_64 rng(31);
+  double lowest = 1e300;
+  jl::synthetic::ArmPose top = arm.sample_valid(rng);
+  for (int i = 0; i < 4000; ++i) {
+    const jl::synthetic::ArmPose a = arm.sample_valid(rng);
+    lowest = std::min(lowest, a.elbow[0]);
+    if (a.elbow[0] > top.elbow[0]) top = a;
+  }
+  const double past = std::max(40.0 * M_PI / 180.0, 190.0 * M_PI / 180.0 - top.elbow[0]);  // beyond 180°
+  const double flexion = top.elbow[0] + past - 2.0 * M_PI;                              // the same angle, < −π + …
+  ASSERT_LT(flexion, 0.0);
+  const std::vector<JointPose> in{JointPose::of_rotation(top.shoulder), JointPose::of_angles(flexion, top.elbow[1])};
+  const auto r = proj.project(in);
+  ASSERT_FALSE(r.was_valid);
+  ASSERT_TRUE(r.made_valid);
+  EXPECT_LT(r.moved[0], 5.0 * M_PI / 180.0);  // the shoulder was valid (the refinement may move both)
+  EXPECT_LE(r.moved[1], past + 1e-6);
+  EXPECT_NEAR(r.moved[1], move_of(in[1], r.poses[1]), 1e-9);
+  EXPECT_GT(r.poses[1].angles[0], top.elbow[0] - 15.0 * M_PI / 180.0);  // near the top of the range
+  EXPECT_LT(r.moved[1] + 30.0 * M_PI / 180.0, lowest - flexion);     // far less than the straight way
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_GT(r.poses[1].angles[k], -M_PI);
+    EXPECT_LE(r.poses[1].angles[k], M_PI);
+  }
 }
 
 TEST(Projection, RefinementLandsCloserThanTheSeedAndOnTheBoundary) {

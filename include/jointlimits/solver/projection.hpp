@@ -8,11 +8,12 @@
 /// 2. **Seeding.** Each invalid joint, parents first, is moved to a valid pose near it: towards
 ///    each of its `seed_candidates` nearest primitive centres (nanoflann k-d trees over the
 ///    joint's own field; a centre is always inside its own field, F ≥ iso), the first valid
-///    point of the geodesic (slerp for 3 DOF, a straight segment for angles) is found by
+///    point of the geodesic (slerp for 3 DOF, a straight segment for angles, the shorter way
+///    round each) is found by
 ///    bisection, and the nearest of those is kept. For a coupled child, candidates must also
 ///    satisfy the limit conditioned on the (seeded) parent, and the first ones are the centres
 ///    of the keyframe that holds there (a k-d tree per keyframe, built with the projector). A
-///    1-DOF interval is clamped.
+///    1-DOF interval is clamped to its nearer end, the shorter way round.
 ///    The seed is needed because F and its gradient vanish outside the primitives' support.
 /// 3. **Refinement.** Task-priority steps (solver::priority_step, or simple_step with
 ///    StepRule::kSimple) start from the seed: the limits as inequality levels
@@ -31,7 +32,9 @@
 ///    back unchanged with made_valid = false.
 ///
 /// Displacement is measured per joint: the rotation angle between input and output for 3 DOF,
-/// the Euclidean norm of the angle change otherwise (radians).
+/// the Euclidean norm of the angle changes otherwise, each the shorter way round (radians).
+/// Angles are periodic (docs/conventions.md): nearest centres, geodesics and the data level use
+/// their differences wrapped to [−π, π], and every angle the projection makes is in (−π, π].
 
 #include <memory>
 #include <optional>
