@@ -23,7 +23,11 @@ using limits::JointPose;
 
 // Angles are periodic (docs/conventions.md: Euler angles in (−π, π]): a − b wrapped to [−π, π],
 // and an angle brought into (−π, π].
-double wrapped(double d) { return std::remainder(d, 2.0 * std::numbers::pi); }
+double wrapped(double d) {
+  constexpr double kPi = std::numbers::pi, kTurn = 2.0 * std::numbers::pi;
+  if (d > kPi || d < -kPi) d -= kTurn * std::round(d / kTurn);  // rare: most differences need no turn
+  return d;
+}
 double canonical(double a) {
   const double w = wrapped(a);
   return w <= -std::numbers::pi ? w + 2.0 * std::numbers::pi : w;
@@ -123,8 +127,18 @@ class CentreIndex {
       std::sort(found.begin(), found.end());
     } else {
       tree2_->findNeighbors(result, query, nanoflann::SearchParams(32));
-      take(result.size());
+      const std::size_t primary = result.size();
+      // The images only matter where the centres' box is nearer to one of them than the k-th.
       constexpr double kTurn = 2.0 * std::numbers::pi;
+      const double kth = primary < k ? std::numeric_limits<double>::infinity() : d2[primary - 1];
+      const double reach = std::sqrt(kth);  // an image −2π along a is within it iff q_a > lo_a + 2π − reach
+      const bool images = query[0] + reach > lo_[0] + kTurn || query[0] - reach < hi_[0] - kTurn ||
+                          query[1] + reach > lo_[1] + kTurn || query[1] - reach < hi_[1] - kTurn;
+      if (!images) {
+        for (std::size_t i = 0; i < primary; ++i) out.push_back(centre(idx[i], p.dof));
+        return;
+      }
+      take(primary);
       for (int sx = -1; sx <= 1; ++sx) {
         for (int sy = -1; sy <= 1; ++sy) {
           if (sx == 0 && sy == 0) continue;
