@@ -66,7 +66,10 @@ std::optional<tracking::DepthNoise> metadata_depth_noise(const std::string& fold
     return v.get<double>();
   };
   auto member = [&](const nlohmann::json& v, const char* key, const std::string& pointer) -> const nlohmann::json& {
-    if (!v.is_object()) throw DataError(where + ": " + pointer.substr(0, pointer.rfind('/')) + ": expected an object");
+    if (!v.is_object()) {
+      const std::string parent = pointer.substr(0, pointer.rfind('/'));
+      throw DataError(where + ": " + (parent.empty() ? std::string("the top level") : parent) + ": expected an object");
+    }
     if (!v.contains(key)) throw DataError(where + ": " + pointer + ": missing");
     return v.at(key);
   };
@@ -243,7 +246,8 @@ void register_track(CLI::App& app, GlobalOptions& g) {
                 "weight the points by the stereo rig's depth noise, read from the sequence folder's sequence.json (docs/tracking.md: "
                 "nearer the truth from the true pose, but tracks are lost more often)");
   cmd->add_option("--surface-sigma", st->surface_sigma, "with --depth-noise: the error in every direction, metres")
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::PositiveNumber)
+      ->needs("--depth-noise");
   cmd->add_flag("--radial-residuals", st->radial, "residuals: the radial distance instead of D / |grad D| (docs/tracking.md)");
   cmd->add_flag("--json", st->json, "print the summary as one JSON object on stdout");
   cmd->callback([st, &g]() {

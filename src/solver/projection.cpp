@@ -25,8 +25,9 @@ using limits::JointPose;
 // and an angle brought into (−π, π].
 double wrapped(double d) {
   constexpr double kPi = std::numbers::pi, kTurn = 2.0 * std::numbers::pi;
-  if (d > kPi || d < -kPi) d -= kTurn * std::round(d / kTurn);  // rare: most differences need no turn
-  return d;
+  if (d >= -kPi && d <= kPi) return d;  // most differences need no turn
+  if (d >= -3.0 * kPi && d <= 3.0 * kPi) return d > 0.0 ? d - kTurn : d + kTurn;
+  return std::remainder(d, kTurn);  // exact for any finite d
 }
 double canonical(double a) {
   const double w = wrapped(a);
@@ -82,8 +83,9 @@ class CentreIndex {
       const Eigen::Vector4d w = rotation::to_wxyz(rotation::detail::canonicalize_inline(p.rotation));
       for (int i = 0; i < 4; ++i) query[i] = w[i];
     } else {
-      query[0] = p.angles[0];
-      query[1] = p.angles[1];
+      // In (−π, π], so that the images one turn away cover the centres (which lie near it).
+      query[0] = canonical(p.angles[0]);
+      query[1] = canonical(p.angles[1]);
     }
     core::InlineVector<std::size_t, 64> idx;
     core::InlineVector<double, 64> d2;
@@ -225,13 +227,7 @@ double distance(const JointPose& a, const JointPose& b) {
   return std::sqrt(s);
 }
 
-// The angles of every angle joint brought into (−π, π] (after a step in the tangent space).
-void canonical_angles(std::vector<JointPose>& poses) {
-  for (JointPose& p : poses) {
-    if (p.dof == 3) continue;
-    for (int k = 0; k < p.dof; ++k) p.angles[k] = canonical(p.angles[k]);
-  }
-}
+
 
 // The geodesic from a to b: slerp for 3 DOF (b's sign aligned with a's), a straight segment
 // for angles. What every point needs (the angle, its sine) is computed once, for the
@@ -241,8 +237,10 @@ class Geodesic {
  public:
   Geodesic(const JointPose& a, const JointPose& b) : a_(a), b_(b) {
     if (a.dof != 3) {
-      // The shorter way round each angle: b's nearest image.
-      for (int k = 0; k < a.dof; ++k) b_.angles[k] = a.angles[k] + wrapped(b.angles[k] - a.angles[k]);
+      // The shorter way round each angle, in b's representation: from the image of a nearest to b
+      // (the same angles as a), so that the path ends at b itself, where its limit was learned
+      // (a limit's field is not periodic, and may reach past ±π).
+      for (int k = 0; k < a.dof; ++k) a_.angles[k] = b.angles[k] + wrapped(a.angles[k] - b.angles[k]);
       return;
     }
     if (a.rotation.dot(b_.rotation) < 0.0) b_.rotation.coeffs() = -b_.rotation.coeffs();
@@ -262,7 +260,6 @@ class Geodesic {
       p.rotation.coeffs() = (s0 * a_.rotation.coeffs() + s1 * b_.rotation.coeffs()).normalized();
     } else {
       p.angles = (1.0 - t) * a_.angles + t * b_.angles;
-      for (int k = 0; k < p.dof; ++k) p.angles[k] = canonical(p.angles[k]);
     }
     return p;
   }
@@ -320,14 +317,20 @@ struct Projector::Impl {
     const limits::JointLimit& lim = tasks.limit(j);
     if (const limits::Interval* r = lim.as_interval()) {
       // Own interval clamped, then evenly spaced points of it (a conditioned interval child).
+      // Inside if some representative a + 2πk of the angle is (the interval may reach past ±π);
+      // else the nearer end, the shorter way round.
       JointPose c = start;
-      const double a = canonical(start.angles[0]);
-      if (a < r->lower || a > r->upper) {
-        // Outside: the nearer end, the shorter way round.
-        c.angles[0] = std::abs(wrapped(a - r->lower)) <= std::abs(wrapped(a - r->upper)) ? r->lower : r->upper;
-      } else {
-        c.angles[0] = a;
+      const double a = start.angles[0];
+      const double a0 = r->lower + wrapped(a - r->lower);  // a's image nearest the lower end
+      constexpr double kTurn = 2.0 * std::numbers::pi;
+      bool inside = false;
+      for (const double image : {a0, a0 + kTurn, a0 - kTurn}) {
+        if (!inside && image >= r->lower && image <= r->upper) {
+          c.angles[0] = image;
+          inside = true;
+        }
       }
+      if (!inside) c.angles[0] = std::abs(wrapped(a - r->lower)) <= std::abs(wrapped(a - r->upper)) ? r->lower : r->upper;
       candidates.push_back(c);
       constexpr int kSteps = 64;
       for (int i = 0; i <= kSteps; ++i) {
@@ -471,7 +474,6 @@ struct Projector::Impl {
       const StepResult step = solver::priority_step(levels, n, params.solver);
       if (step.delta.size() != n || !step.delta.allFinite() || step.delta.norm() > params.solver.max_step) return false;
       tasks.apply(trial, step.delta);
-      canonical_angles(trial);
       if (tasks.valid(trial)) {
         poses.swap(trial);
         return true;
@@ -550,7 +552,6 @@ struct Projector::Impl {
       for (int h = 0; h <= params.max_halvings; ++h, delta *= 0.5, scale *= 0.5) {
         trial = poses;
         tasks.apply(trial, delta);
-        canonical_angles(trial);
         bool trial_valid = false;
         const double m = merit(trial, trial_valid);
         if (m < current) {

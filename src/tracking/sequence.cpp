@@ -186,12 +186,28 @@ SequenceBody sequence_body(const SequenceTruth& truth, const std::vector<io::Clo
 
 namespace {
 
+// The last step, difference(before, pose), with the angles of Euler and hinge joints taken the
+// shorter way round: a joint whose angle was re-expressed one turn away (a projection across
+// ±π, solver/projection.hpp) has not spun a whole turn.
+Eigen::VectorXd last_step(const kinematics::Body& body, const kinematics::BodyPose& before, const kinematics::BodyPose& pose) {
+  Eigen::VectorXd v = kinematics::difference(body, before, pose);
+  constexpr double kPi = 3.14159265358979323846;
+  for (int j = 0; j < body.size(); ++j) {
+    const kinematics::JointType t = body.joint(j).type;
+    if (t != kinematics::JointType::kEuler2 && t != kinematics::JointType::kHinge) continue;
+    for (int k = body.tangent_offset(j); k < body.tangent_offset(j) + body.joint_dof(j); ++k) {
+      if (v[k] > kPi || v[k] < -kPi) v[k] = std::remainder(v[k], 2.0 * kPi);
+    }
+  }
+  return v;
+}
+
 // Prediction::kWithinLimits: the constant-velocity prediction from `before` and `pose`, each
 // limited chain that is valid at `pose` and invalid at the prediction scaled back to a valid
 // fraction of its velocity, by bisection between 0 (valid) and 1 (invalid).
 kinematics::BodyPose predict_within_limits(const Tracker& tracker, const kinematics::BodyPose& before, const kinematics::BodyPose& pose) {
   const kinematics::Body& body = tracker.body();
-  Eigen::VectorXd v = kinematics::difference(body, before, pose);
+  Eigen::VectorXd v = last_step(body, before, pose);
   kinematics::BodyPose predicted = kinematics::retract(body, pose, v);
   const std::vector<LimitedJoint>& limited = tracker.limited_joints();
   if (!tracker.params().enforce_limits || limited.empty()) return predicted;
@@ -234,7 +250,7 @@ kinematics::BodyPose predict(const Tracker& tracker, const kinematics::BodyPose&
   switch (prediction) {
     case Prediction::kPrevious: return last;
     case Prediction::kConstantVelocity:
-      return kinematics::retract(tracker.body(), last, kinematics::difference(tracker.body(), before, last));
+      return kinematics::retract(tracker.body(), last, last_step(tracker.body(), before, last));
     case Prediction::kWithinLimits: return predict_within_limits(tracker, before, last);
     case Prediction::kTruth: throw InvalidInputError("track: the prediction from the truth needs the truth of the frame");
   }

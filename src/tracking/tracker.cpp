@@ -19,7 +19,7 @@ using limits::JointPose;
 bool valid_depth_noise(const DepthNoise& n) {
   return n.centre.allFinite() && n.axis.allFinite() && n.axis.norm() > 0.0 && std::isfinite(n.focal_px) && n.focal_px > 0.0 &&
          std::isfinite(n.baseline_m) && n.baseline_m > 0.0 && std::isfinite(n.sigma_d_px) && n.sigma_d_px >= 0.0 &&
-         std::isfinite(n.surface_sigma) && n.surface_sigma > 0.0;
+         std::isfinite(n.sigma_d_px / (n.focal_px * n.baseline_m)) && std::isfinite(n.surface_sigma) && n.surface_sigma > 0.0;
 }
 
 bool finite_params(const TrackerParams& p) {

@@ -302,8 +302,21 @@ TEST_F(TrackCli, NoLimitsTracksAndStillReportsTheLimits) {
   EXPECT_NE(bad_sigma.code, 0);
   EXPECT_TRUE(contains(bad_sigma.err, "--surface-sigma")) << describe(bad_sigma);
   // Every frame from its true pose (a diagnostic).
-  const json from_truth = parse_object(ok({"track", seq, "--model", m, "--prediction", "truth", "--json"}));
+  const std::string truth_csv = path("truth.csv"), plain_csv = path("plain.csv");
+  const json from_truth = parse_object(ok({"track", seq, "--model", m, "--prediction", "truth", "--csv", truth_csv, "--json"}));
   EXPECT_EQ(from_truth.value("frames", -1), 5);
+  ok({"track", seq, "--model", m, "--csv", plain_csv});
+  const Csv tc = parse_csv(slurp(truth_csv)), pc = parse_csv(slurp(plain_csv));
+  ASSERT_EQ(tc.rows.size(), 5u);
+  ASSERT_EQ(pc.rows.size(), 5u);
+  // Frame 0 starts at the truth in both; the later frames start elsewhere when tracked.
+  EXPECT_EQ(tc.number(0, "right_elbow.error_mm"), pc.number(0, "right_elbow.error_mm"));
+  bool differs = false;
+  for (std::size_t k = 1; k < 5; ++k) differs = differs || tc.number(k, "right_wrist.error_mm") != pc.number(k, "right_wrist.error_mm");
+  EXPECT_TRUE(differs);
+  const Result lone_sigma = run({"track", seq, "--model", m, "--surface-sigma", "0.003"});
+  EXPECT_NE(lone_sigma.code, 0);  // --surface-sigma without --depth-noise
+  EXPECT_TRUE(contains(lone_sigma.err, "--depth-noise")) << describe(lone_sigma);
   // A malformed camera in sequence.json is named with its place, and nothing is written.
   const std::string broken = path("broken_seq");
   fs::create_directories(broken);

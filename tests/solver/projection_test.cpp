@@ -207,6 +207,26 @@ TEST(Projection, AnglesMoveTheShorterWayRound) {
   }
 }
 
+// An interval that reaches past π (a data range widened by a margin) holds an angle when one
+// of its representatives lies inside: −3.1 rad is 3.18 rad, inside [2.0, 3.3], so it does not
+// move; one just outside goes to the nearer end the shorter way round.
+TEST(Projection, AnIntervalPastPiHoldsTheAngleAnyRepresentativeOfItIsIn) {
+  jl::limits::JointLimitModel model;
+  model.add(jl::limits::JointLimit::interval("knee", jl::rotation::EulerSequence::parse("x"), {2.0, 3.3}));
+  const jl::solver::Projector proj(model, {"knee"});
+  const auto in = proj.project(std::vector<JointPose>{JointPose::of_angle(-3.1)});
+  ASSERT_FALSE(in.was_valid);  // the field is not periodic: −3.1 itself is outside
+  ASSERT_TRUE(in.made_valid);
+  EXPECT_LT(in.moved[0], 1e-9);
+  EXPECT_NEAR(in.poses[0].angles[0], -3.1 + 2.0 * M_PI, 1e-9);
+  const auto out = proj.project(std::vector<JointPose>{JointPose::of_angle(-2.5)});  // 3.78: 0.48 past 3.3
+  ASSERT_TRUE(out.made_valid);
+  EXPECT_NEAR(out.moved[0], -2.5 + 2.0 * M_PI - 3.3, 1e-6);
+  const auto low = proj.project(std::vector<JointPose>{JointPose::of_angle(1.5)});  // 0.5 below 2.0
+  ASSERT_TRUE(low.made_valid);
+  EXPECT_NEAR(low.moved[0], 0.5, 1e-6);
+}
+
 TEST(Projection, RefinementLandsCloserThanTheSeedAndOnTheBoundary) {
   const jl::solver::Projector refined(arm_model(), kArm), seeds = seed_only_projector();
   std::mt19937_64 rng(13);

@@ -260,7 +260,39 @@ TEST(TrackingPrediction, WithinLimitsStopsThePredictionAtTheLimit) {
 }
 
 
-// The prediction within the limits, pose by pose: an arm straightening into its limit is
+// Prediction::kTruth starts every frame at its true pose: each frame's fit is Tracker::fit from
+// the truth; it needs the truth, and predict() refuses it. The constant-velocity step takes an
+// angle the shorter way round: an elbow re-expressed a turn away has not spun.
+TEST(TrackingPrediction, FromTheTruthEveryFrameAndAnglesTheShorterWayRound) {
+  jt::TrackerParams params;
+  params.enforce_limits = false;
+  const jt::Tracker tracker(jt::upper_body_soft_body(), nullptr, params);
+  const jk::Body& body = tracker.body();
+  jk::BodyPose pose = arms_forward(body);
+  jt::SequenceTruth truth;
+  std::vector<jl::io::CloudFrame> clouds;
+  for (int f = 0; f < 4; ++f) {
+    jk::BodyPose at = pose;
+    joint_of(body, at, "right_elbow").angles[0] = (40.0 + 15.0 * f) * std::numbers::pi / 180.0;
+    add_frame(tracker, f, at, at, 60 + static_cast<std::uint64_t>(f), clouds, truth);
+  }
+  const jt::TrackRun run = jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kTruth);
+  ASSERT_EQ(run.frames.size(), 4u);
+  for (std::size_t f = 0; f < 4; ++f) {
+    const jt::FrameFit alone = tracker.fit(truth.poses[f], clouds[f].points);
+    EXPECT_EQ(jk::difference(body, alone.pose, run.frames[f].fit.pose).norm(), 0.0) << f;
+  }
+  EXPECT_THROW((void)jt::track_sequence(tracker, truth.poses.front(), clouds, nullptr, jt::Prediction::kTruth), jl::InvalidInputError);
+  EXPECT_THROW((void)jt::predict(tracker, pose, pose, jt::Prediction::kTruth), jl::InvalidInputError);
+  // From 170° to −170° (the same as 190°): the next is predicted at −150°, not at −510°.
+  jk::BodyPose before = pose, last = pose;
+  joint_of(body, before, "right_elbow").angles[1] = 170.0 * std::numbers::pi / 180.0;
+  joint_of(body, last, "right_elbow").angles[1] = -170.0 * std::numbers::pi / 180.0;
+  jk::BodyPose next = jt::predict(tracker, before, last, jt::Prediction::kConstantVelocity);
+  EXPECT_NEAR(joint_of(body, next, "right_elbow").angles[1], -150.0 * std::numbers::pi / 180.0, 1e-12);
+}
+
+// The prediction within the limits, pose by pose: an arm straightening into its limit is// The prediction within the limits, pose by pose: an arm straightening into its limit is
 // stopped within 1/128 of its step before the limit, while the root, the other joints and an
 // arm moving freely keep the constant-velocity step; without enforcement it is that step.
 TEST(TrackingPrediction, WithinLimitsShortensOnlyTheArmThatWouldLeave) {

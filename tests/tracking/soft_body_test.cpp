@@ -155,7 +155,7 @@ TEST(SoftBodyField, SkinOfAnIsolatedMetaballIsItsEllipsoid) {
   EXPECT_EQ(sb.distance(p.data, Vector3d(std::nan(""), 0.0, 0.0)).distance, 0.5);
 }
 
-// The radial residual ψ(D) / |∇ψ| (SoftBody::radial, the tracker's default) is the Euclidean
+// The radial residual ψ(D) / |∇ψ| (SoftBody::radial, the tracker's option) is the Euclidean
 // distance to a spherical metaball's skin, inside and out; D / |∇D| is not, away from the skin.
 TEST(SoftBodyField, RadialResidualIsTheDistanceToASphericalMetaball) {
   kin::JointSpec root;

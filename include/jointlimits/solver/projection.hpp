@@ -34,7 +34,10 @@
 /// Displacement is measured per joint: the rotation angle between input and output for 3 DOF,
 /// the Euclidean norm of the angle changes otherwise, each the shorter way round (radians).
 /// Angles are periodic (docs/conventions.md): nearest centres, geodesics and the data level use
-/// their differences wrapped to [−π, π], and every angle the projection makes is in (−π, π].
+/// their differences wrapped to [−π, π]. A limit's field is not periodic, so a moved angle is
+/// expressed near the limit's own data (the geodesic ends at a centre of the field, and steps
+/// continue from there): the input's representative when the move does not cross ±π, else the
+/// one a turn away, which may lie just past ±π where the limit's range does.
 
 #include <memory>
 #include <optional>

@@ -91,8 +91,9 @@ struct TrackerParams {
   double min_gradient = 1.0;  ///< per metre: |∇_x D| floor of the normalisation
   /// With metric_residuals: the residual is ψ(D) / |∇_x ψ(D)| (SoftBody::radial), the exact
   /// distance to an isolated spherical metaball inside and out, instead of D / |∇_x D|, which
-  /// overestimates it away from the skin (2.6 times at twice the radius). The Jacobian rows stay
-  /// ∂D/∂θ / |∇_x D|: only the residuals' values change. Off by default: on the stereo benchmark
+  /// overestimates it away from the skin (2.6 times at twice the radius). The Jacobian rows are
+  /// ψ'(D) ∂D/∂θ / |∇_x ψ|, the same as D's where min_gradient does not bind: mostly only the
+  /// residuals' values change. Off by default: on the stereo benchmark
   /// it tracked no better (docs/tracking.md, "Depth noise and radial residuals").
   bool radial_residuals = false;
   /// The stereo rig's depth noise (DepthNoise); none (the default): every point weighted alike.
