@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numbers>
 #include <limits>
 #include <map>
+#include <numbers>
 #include <optional>
 
 #include <nanoflann.hpp>
@@ -216,8 +216,6 @@ class CentreIndex {
   std::unique_ptr<Tree<2>> tree2_;  // 2 DOF
 };
 
-
-
 // Rotation angle for 3 DOF; for angles the Euclidean norm of their wrapped differences (on the
 // torus: 179° and −179° are 2° apart).
 double distance(const JointPose& a, const JointPose& b) {
@@ -226,8 +224,6 @@ double distance(const JointPose& a, const JointPose& b) {
   for (int k = 0; k < a.dof; ++k) s += wrapped(a.angles[k] - b.angles[k]) * wrapped(a.angles[k] - b.angles[k]);
   return std::sqrt(s);
 }
-
-
 
 // The geodesic from a to b: slerp for 3 DOF (b's sign aligned with a's), a straight segment
 // for angles. What every point needs (the angle, its sine) is computed once, for the
