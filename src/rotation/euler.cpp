@@ -32,12 +32,6 @@ double angle_about(int n, const Eigen::Matrix3d& M) {
   return std::atan2(M(r, p) - M(p, r), M(p, p) + M(r, r));
 }
 
-double wrap_pi(double x) {
-  x = std::remainder(x, 2.0 * kPi);
-  if (x <= -kPi) x += 2.0 * kPi;
-  return x;
-}
-
 // Decomposes R = R_i(a) R_j(b) R_k(c) for intrinsic axes (i, j, k), k == i for proper Euler.
 // At a gimbal singularity only a + c (or a − c) is determined: zero_last selects c = 0,
 // otherwise a = 0.
@@ -77,7 +71,7 @@ EulerDecomposition decompose_intrinsic(int i, int j, int k, const Eigen::Matrix3
   } else {
     c = angle_about(k, Rb.transpose() * R);  // R = R_j(b) R_k(c)
   }
-  out.euler.angles = {wrap_pi(a), b, wrap_pi(c)};
+  out.euler.angles = {wrap_angle(a), b, wrap_angle(c)};
   return out;
 }
 
@@ -103,7 +97,7 @@ Eigen::Vector3d fit_two_axes(int i, int j, const Eigen::Matrix3d& R) {
   // R' e_j = R_i(a) e_j = cos a e_j + s sin a e_k.
   const double a = std::atan2(s * Rp(k, j), Rp(j, j));
   const double b = angle_about(j, axis_matrix(i, a).transpose() * Rp);
-  return {wrap_pi(a), wrap_pi(b), residual};
+  return {wrap_angle(a), wrap_angle(b), residual};
 }
 
 }  // namespace
@@ -188,12 +182,23 @@ EulerDecomposition from_quaternion(const EulerSequence& seq, const Eigen::Quater
     // the distance to it is the angle of the swing.
     const Eigen::Vector3d ax = axis_vector(seq.axis(0));
     const double t = 2.0 * std::atan2(qc.vec().dot(ax), qc.w());
-    out.euler.angles = {wrap_pi(t), 0.0, 0.0};
+    out.euler.angles = {wrap_angle(t), 0.0, 0.0};
     const Eigen::Quaterniond left = axis_rotation(seq.axis(0), out.euler.angles[0]).inverse() * qc;
     out.residual = 2.0 * std::atan2(left.vec().norm(), std::abs(left.w()));
   }
   out.euler.sequence = seq;
   return out;
+}
+
+double wrap_angle(double x) {
+  constexpr double kTurn = 2.0 * kPi;
+  if (x > kPi || x <= -kPi) {
+    // Within three half-turns of 0, one turn off: the subtraction is exact (Sterbenz), as
+    // std::remainder's result is.
+    x = x >= -3.0 * kPi && x <= 3.0 * kPi ? (x > 0.0 ? x - kTurn : x + kTurn) : std::remainder(x, kTurn);
+    if (x <= -kPi) x += kTurn;
+  }
+  return x;
 }
 
 }  // namespace jointlimits::rotation

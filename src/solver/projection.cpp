@@ -13,6 +13,7 @@
 #include "jointlimits/core/error.hpp"
 #include "jointlimits/core/parallel.hpp"
 #include "jointlimits/limits/check.hpp"
+#include "jointlimits/rotation/euler.hpp"
 #include "jointlimits/rotation/quaternion.hpp"
 #include "../rotation/canonicalize_inline.hpp"
 
@@ -21,18 +22,9 @@ namespace {
 
 using limits::JointPose;
 
-// Angles are periodic (docs/conventions.md: Euler angles in (−π, π]): a − b wrapped to [−π, π],
-// and an angle brought into (−π, π].
-double wrapped(double d) {
-  constexpr double kPi = std::numbers::pi, kTurn = 2.0 * std::numbers::pi;
-  if (d >= -kPi && d <= kPi) return d;  // most differences need no turn
-  if (d >= -3.0 * kPi && d <= 3.0 * kPi) return d > 0.0 ? d - kTurn : d + kTurn;
-  return std::remainder(d, kTurn);  // exact for any finite d
-}
-double canonical(double a) {
-  const double w = wrapped(a);
-  return w <= -std::numbers::pi ? w + 2.0 * std::numbers::pi : w;
-}
+// Angles are periodic (docs/conventions.md: Euler angles in (−π, π]): differences are taken the
+// shorter way round, rotation::wrap_angle.
+using rotation::wrap_angle;
 
 // A k-d tree over one joint's primitive centres: unit quaternions (both signs) for 3 DOF, the
 // angles for 2 DOF. Empty for interval joints.
@@ -84,8 +76,8 @@ class CentreIndex {
       for (int i = 0; i < 4; ++i) query[i] = w[i];
     } else {
       // In (−π, π], so that the images one turn away cover the centres (which lie near it).
-      query[0] = canonical(p.angles[0]);
-      query[1] = canonical(p.angles[1]);
+      query[0] = wrap_angle(p.angles[0]);
+      query[1] = wrap_angle(p.angles[1]);
     }
     core::InlineVector<std::size_t, 64> idx;
     core::InlineVector<double, 64> d2;
@@ -123,7 +115,7 @@ class CentreIndex {
     if (k == size()) {
       for (std::size_t i = 0; i < k; ++i) {
         const double* c = cloud_.data.data() + 2 * i;
-        const double a = wrapped(query[0] - c[0]), b = wrapped(query[1] - c[1]);
+        const double a = wrap_angle(query[0] - c[0]), b = wrap_angle(query[1] - c[1]);
         found.push_back({a * a + b * b, i});
       }
       std::sort(found.begin(), found.end());
@@ -221,7 +213,10 @@ class CentreIndex {
 double distance(const JointPose& a, const JointPose& b) {
   if (a.dof == 3) return rotation::angular_distance(a.rotation, b.rotation);
   double s = 0.0;
-  for (int k = 0; k < a.dof; ++k) s += wrapped(a.angles[k] - b.angles[k]) * wrapped(a.angles[k] - b.angles[k]);
+  for (int k = 0; k < a.dof; ++k) {
+    const double d = wrap_angle(a.angles[k] - b.angles[k]);
+    s += d * d;
+  }
   return std::sqrt(s);
 }
 
@@ -236,7 +231,7 @@ class Geodesic {
       // The shorter way round each angle, in b's representation: from the image of a nearest to b
       // (the same angles as a), so that the path ends at b itself, where its limit was learned
       // (a limit's field is not periodic, and may reach past ±π).
-      for (int k = 0; k < a.dof; ++k) a_.angles[k] = b.angles[k] + wrapped(a.angles[k] - b.angles[k]);
+      for (int k = 0; k < a.dof; ++k) a_.angles[k] = b.angles[k] + wrap_angle(a.angles[k] - b.angles[k]);
       return;
     }
     if (a.rotation.dot(b_.rotation) < 0.0) b_.rotation.coeffs() = -b_.rotation.coeffs();
@@ -317,7 +312,7 @@ struct Projector::Impl {
       // else the nearer end, the shorter way round.
       JointPose c = start;
       const double a = start.angles[0];
-      const double a0 = r->lower + wrapped(a - r->lower);  // a's image nearest the lower end
+      const double a0 = r->lower + wrap_angle(a - r->lower);  // a's image nearest the lower end
       constexpr double kTurn = 2.0 * std::numbers::pi;
       bool inside = false;
       for (const double image : {a0, a0 + kTurn, a0 - kTurn}) {
@@ -326,7 +321,7 @@ struct Projector::Impl {
           inside = true;
         }
       }
-      if (!inside) c.angles[0] = std::abs(wrapped(a - r->lower)) <= std::abs(wrapped(a - r->upper)) ? r->lower : r->upper;
+      if (!inside) c.angles[0] = std::abs(wrap_angle(a - r->lower)) <= std::abs(wrap_angle(a - r->upper)) ? r->lower : r->upper;
       candidates.push_back(c);
       constexpr int kSteps = 64;
       for (int i = 0; i <= kSteps; ++i) {
@@ -427,7 +422,7 @@ struct Projector::Impl {
         data.error.segment<3>(o) = -phi;
       } else {
         data.jacobian.block(o, o, d, d).setIdentity();
-        for (int k = 0; k < d; ++k) data.error[o + k] = wrapped(input[j].angles[k] - poses[j].angles[k]);
+        for (int k = 0; k < d; ++k) data.error[o + k] = wrap_angle(input[j].angles[k] - poses[j].angles[k]);
       }
     }
   }

@@ -13,6 +13,7 @@
 #include "jointlimits/core/parallel.hpp"
 #include "jointlimits/io/atomic_file.hpp"
 #include "jointlimits/io/number_text.hpp"
+#include "jointlimits/rotation/euler.hpp"
 #include "jointlimits/rotation/quaternion.hpp"
 
 namespace jointlimits::tracking {
@@ -191,13 +192,10 @@ namespace {
 // ±π, solver/projection.hpp) has not spun a whole turn.
 Eigen::VectorXd last_step(const kinematics::Body& body, const kinematics::BodyPose& before, const kinematics::BodyPose& pose) {
   Eigen::VectorXd v = kinematics::difference(body, before, pose);
-  constexpr double kPi = 3.14159265358979323846;
   for (int j = 0; j < body.size(); ++j) {
     const kinematics::JointType t = body.joint(j).type;
     if (t != kinematics::JointType::kEuler2 && t != kinematics::JointType::kHinge) continue;
-    for (int k = body.tangent_offset(j); k < body.tangent_offset(j) + body.joint_dof(j); ++k) {
-      if (v[k] > kPi || v[k] < -kPi) v[k] = std::remainder(v[k], 2.0 * kPi);
-    }
+    for (int k = body.tangent_offset(j); k < body.tangent_offset(j) + body.joint_dof(j); ++k) v[k] = rotation::wrap_angle(v[k]);
   }
   return v;
 }
@@ -358,7 +356,7 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
           rotation_sum += rotation::angular_distance(got.rotation, want.rotation) * kDegrees;
           ++rotation_count;
         } else if (dof == 2) {
-          const double d = std::abs(std::remainder(got.angles[1] - want.angles[1], 2.0 * std::numbers::pi)) * kDegrees;
+          const double d = std::abs(rotation::wrap_angle(got.angles[1] - want.angles[1])) * kDegrees;
           twist_sum += d;
           ++twist_count;
           s.over_twisted += d > 90.0 ? 1 : 0;

@@ -537,3 +537,28 @@ TEST(EulerFromQuaternion, ThrowsOnInvalidInput) {
 }
 
 }  // namespace
+
+// wrap_angle is x modulo 2π in (−π, π]: std::remainder's value, −π mapped to π, for angles
+// near the range (its fast path) and far from it.
+TEST(EulerWrapAngle, IsTheRemainderInTheConventionsRange) {
+  constexpr double kPi = std::numbers::pi;
+  auto reference = [](double x) {
+    const double r = std::remainder(x, 2.0 * kPi);
+    return r <= -kPi ? r + 2.0 * kPi : r;
+  };
+  std::mt19937_64 rng(5);
+  for (const double scale : {1.0, 3.0, 3.2, 10.0, 1e6, 1e17}) {
+    for (int i = 0; i < 2000; ++i) {
+      const double x = jt::uniform(rng, -scale * kPi, scale * kPi);
+      const double w = rot::wrap_angle(x);
+      EXPECT_EQ(w, reference(x)) << x;
+      EXPECT_GT(w, -kPi) << x;
+      EXPECT_LE(w, kPi) << x;
+    }
+  }
+  for (const double x : {0.0, kPi, -kPi, 3.0 * kPi, -3.0 * kPi, 2.0 * kPi, -2.0 * kPi, std::nextafter(kPi, 4.0), std::nextafter(-kPi, -4.0)}) {
+    EXPECT_EQ(rot::wrap_angle(x), reference(x)) << x;
+  }
+  EXPECT_EQ(rot::wrap_angle(-kPi), kPi);
+  EXPECT_EQ(rot::wrap_angle(1.0), 1.0);
+}

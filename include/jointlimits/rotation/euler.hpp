@@ -75,4 +75,9 @@ struct EulerDecomposition {
 [[nodiscard]] EulerDecomposition from_quaternion(const EulerSequence& seq,
                                                  const Eigen::Quaterniond& q);
 
+/// x modulo 2π, in (−π, π] (the range of from_quaternion's angles): an angle's canonical value,
+/// or a difference of angles taken the shorter way round. Exact for every finite x (the same
+/// value as std::remainder, with −π mapped to π); one comparison when x is already in range.
+[[nodiscard]] double wrap_angle(double x);
+
 }  // namespace jointlimits::rotation
