@@ -55,45 +55,12 @@ std::optional<nlohmann::json> sequence_metadata(const std::string& folder) {
   }
 }
 
-// The rig's depth noise from sequence.json's camera (p_WC, R_WC_rows, focal_px, baseline_m) and
-// noise (sigma_disparity_px), when `folder` has one (docs/tracking.md, "Depth noise").
+// The rig's depth noise from the sequence folder's sequence.json, when it has one
+// (docs/tracking.md, "Depth noise and radial residuals").
 std::optional<tracking::DepthNoise> metadata_depth_noise(const std::string& folder, double surface_sigma) {
-  const std::optional<nlohmann::json> j = sequence_metadata(folder);
-  if (!j) return std::nullopt;
-  const std::string where = (fs::path(folder) / "sequence.json").string();
-  auto number_at = [&](const nlohmann::json& v, const std::string& pointer) {
-    if (!v.is_number() || !std::isfinite(v.get<double>())) throw DataError(where + ": " + pointer + ": expected a finite number");
-    return v.get<double>();
-  };
-  auto member = [&](const nlohmann::json& v, const char* key, const std::string& pointer) -> const nlohmann::json& {
-    if (!v.is_object()) {
-      const std::string parent = pointer.substr(0, pointer.rfind('/'));
-      throw DataError(where + ": " + (parent.empty() ? std::string("the top level") : parent) + ": expected an object");
-    }
-    if (!v.contains(key)) throw DataError(where + ": " + pointer + ": missing");
-    return v.at(key);
-  };
-  const nlohmann::json& cam = member(*j, "camera", "/camera");
-  tracking::DepthNoise n;
-  const nlohmann::json& p = member(cam, "p_WC", "/camera/p_WC");
-  const nlohmann::json& rows = member(cam, "R_WC_rows", "/camera/R_WC_rows");
-  if (!p.is_array() || p.size() != 3) throw DataError(where + ": /camera/p_WC: expected 3 numbers");
-  if (!rows.is_array() || rows.size() != 3) throw DataError(where + ": /camera/R_WC_rows: expected 3 rows of 3 numbers");
-  for (std::size_t r = 0; r < 3; ++r) {
-    const std::string at = "/camera/R_WC_rows/" + std::to_string(r);
-    if (!rows[r].is_array() || rows[r].size() != 3) throw DataError(where + ": " + at + ": expected 3 numbers");
-    n.centre[static_cast<Eigen::Index>(r)] = number_at(p[r], "/camera/p_WC/" + std::to_string(r));
-    n.axis[static_cast<Eigen::Index>(r)] = number_at(rows[r][2], at + "/2");  // R_WC's third column: the optical axis
-  }
-  n.focal_px = number_at(member(cam, "focal_px", "/camera/focal_px"), "/camera/focal_px");
-  n.baseline_m = number_at(member(cam, "baseline_m", "/camera/baseline_m"), "/camera/baseline_m");
-  n.sigma_d_px = number_at(member(member(*j, "noise", "/noise"), "sigma_disparity_px", "/noise/sigma_disparity_px"), "/noise/sigma_disparity_px");
-  if (!(n.axis.norm() > 0.5) || !(n.focal_px > 0.0) || !(n.baseline_m > 0.0) || !(n.sigma_d_px >= 0.0)) {
-    throw DataError(where + ": /camera: the optical axis must be a unit vector, the focal length and baseline positive and "
-                    "/noise/sigma_disparity_px non-negative");
-  }
-  n.surface_sigma = surface_sigma;
-  return n;
+  const fs::path meta = fs::path(folder) / "sequence.json";
+  if (!fs::is_directory(folder) || !fs::exists(meta)) return std::nullopt;
+  return tracking::depth_noise_from_json(io::read_file(meta.string()), meta.string(), surface_sigma);
 }
 
 // sequence.json's rate_hz when `folder` is a sequence folder that has one.

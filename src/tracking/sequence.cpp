@@ -131,15 +131,43 @@ std::string truth_to_json(const SequenceTruth& t) {
   return o.dump(1) + "\n";
 }
 
-SequenceTruth truth_from_json(const std::string& text, const std::string& source) {
-  json o;
+namespace {
+
+json parse_json(const std::string& text, const std::string& source) {
   try {
-    o = json::parse(text);
+    return json::parse(text);
   } catch (const json::parse_error& e) {
     throw DataError(source + ": byte " + std::to_string(e.byte) + ": not valid JSON");
   } catch (const json::exception& e) {  // e.g. a number out of range
     throw DataError(source + ": not valid JSON (" + e.what() + ")");
   }
+}
+
+}  // namespace
+
+DepthNoise depth_noise_from_json(const std::string& text, const std::string& source, double surface_sigma) {
+  const json o = parse_json(text, source);
+  const TruthReader r(source);
+  const json& cam = r.member(o, "", "camera");
+  DepthNoise n;
+  n.centre = r.vector(r.member(cam, "/camera", "p_WC"), "/camera/p_WC", 3);
+  const json& rows = r.array(r.member(cam, "/camera", "R_WC_rows"), "/camera/R_WC_rows", 3);
+  if (rows.size() != 3) r.fail("/camera/R_WC_rows", "expected 3 rows, found " + std::to_string(rows.size()));
+  for (std::size_t k = 0; k < 3; ++k) {
+    const std::string at = "/camera/R_WC_rows/" + std::to_string(k);
+    n.axis[static_cast<Eigen::Index>(k)] = r.vector(rows[k], at, 3)[2];  // R_WC's third column: the optical axis
+  }
+  if (!(n.axis.norm() > 0.5)) r.fail("/camera/R_WC_rows", "the optical axis (third column) is not a unit vector");
+  n.focal_px = r.positive(r.member(cam, "/camera", "focal_px"), "/camera/focal_px");
+  n.baseline_m = r.positive(r.member(cam, "/camera", "baseline_m"), "/camera/baseline_m");
+  n.sigma_d_px = r.number(r.member(r.member(o, "", "noise"), "/noise", "sigma_disparity_px"), "/noise/sigma_disparity_px");
+  if (!(n.sigma_d_px >= 0.0)) r.fail("/noise/sigma_disparity_px", "expected a number ≥ 0");
+  n.surface_sigma = surface_sigma;
+  return n;
+}
+
+SequenceTruth truth_from_json(const std::string& text, const std::string& source) {
+  const json o = parse_json(text, source);
   const TruthReader r(source);
   if (r.string(r.member(o, "", "format"), "/format") != "jointlimits-tracking-subject") r.fail("/format", "not a tracking subject file");
   r.integer(r.member(o, "", "version"), "/version", 1, 1);

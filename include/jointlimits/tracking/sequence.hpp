@@ -45,6 +45,13 @@ struct SequenceTruth {
 /// @throws IoError if unreadable, DataError as truth_from_json.
 [[nodiscard]] SequenceTruth read_truth(const std::string& path);
 
+/// The stereo rig's depth noise (TrackerParams::depth_noise) from a benchmark's sequence.json
+/// (synthetic::write_stereo_sequence; docs/stereo-benchmark.md): camera.p_WC, the optical axis
+/// (the third column of camera.R_WC_rows), camera.focal_px, camera.baseline_m and
+/// noise.sigma_disparity_px; σ_s is `surface_sigma`.
+/// @throws DataError naming `source` and the JSON pointer of a missing or bad value.
+[[nodiscard]] DepthNoise depth_noise_from_json(const std::string& text, const std::string& source, double surface_sigma);
+
 /// One tracked frame.
 struct TrackedFrame {
   std::int64_t frame = 0;
