@@ -24,9 +24,10 @@ namespace jointlimits::solver::detail {
 /// angles for 2 DOF. Empty for interval joints. nearest(p, k) gives the k centres nearest to p:
 /// in the chordal distance of unit quaternions (q ≡ −q) for 3 DOF; on the torus for angles
 /// (each angle periodic, the differences wrapped), the centres as stored (a limit's field is
-/// not periodic, so a centre may lie past ±π). Nearest first, a tie in the order the index
-/// stores the centres, on every path of the search (tests/solver/centre_index_test.cpp checks
-/// the distances against a brute-force search).
+/// not periodic, so a centre may lie past ±π). Nearest first; centres at equal distances in the
+/// order the index stores them, on every path of the search. (Which of several centres tied at
+/// the k-th distance is returned depends on the order the search meets them.)
+/// tests/solver/centre_index_test.cpp checks the distances against a brute-force search.
 class CentreIndex {
  public:
   CentreIndex(const CentreIndex&) = delete;
@@ -67,7 +68,7 @@ class CentreIndex {
   // Up to k nearest centres to a pose, as poses of the joint.
   void nearest(const limits::JointPose& p, std::size_t k, std::vector<limits::JointPose>& out) const {
     out.clear();
-    if (empty()) return;
+    if (empty() || k == 0) return;
     k = std::min(k, size());
     double query[4] = {0, 0, 0, 0};
     if (cloud_.dims == 4) {
@@ -164,7 +165,7 @@ class CentreIndex {
     std::size_t index;
     bool operator<(const Found& o) const { return d2 < o.d2 || (d2 == o.d2 && index < o.index); }
   };
-  // The found centres nearest first, a tie by the lower stored index (on every path).
+  // The found centres nearest first, equal distances by the lower stored index (on every path).
   void finish(core::InlineVector<Found, 64>& found, int dof, std::vector<limits::JointPose>& out) const {
     std::sort(found.begin(), found.end());
     for (const Found& f : found) out.push_back(centre(f.index, dof));

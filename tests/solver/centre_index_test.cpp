@@ -58,7 +58,7 @@ void expect_nearest(const CentreIndex& index, const JointPose& query, std::size_
     EXPECT_NEAR(d2, want[i], 1e-12) << "k = " << k << ", rank " << i;
     EXPECT_GE(d2, previous - 1e-12) << "not nearest first, rank " << i;
     previous = d2;
-    const bool stored = std::any_of(centres.begin(), centres.end(), [&](const Centre& s) { return distance2(s) == d2 && (s - c).norm() < 1e-12; });
+    const bool stored = std::any_of(centres.begin(), centres.end(), [&](const Centre& s) { return (s - c).norm() < 1e-12; });
     EXPECT_TRUE(stored) << "rank " << i << " is not a stored centre";
   }
 }
@@ -66,11 +66,13 @@ void expect_nearest(const CentreIndex& index, const JointPose& query, std::size_
 Eigen::Vector2d angles_of(const JointPose& p) { return p.angles; }
 
 // Elbow-like centres over the whole torus and past ±π (a margin widens a field's range beyond
-// the seam), with a cluster across the seam; queries anywhere, also outside (−π, π], so that
-// the images of the query one turn away are needed (a centre at 3.1 is 0.08 from −3.1).
+// the seam), with a cluster across the seam; queries anywhere, also turns away from (−π, π]
+// (the index wraps them), and near the seam, so that the images of the query one turn away
+// are needed (a centre at 3.1 is 0.08 from −3.1). k up to more than the centres: the tree with
+// its images, and the brute force the index falls back on when every centre is asked for.
 TEST(CentreIndex, AnglesNearestOnTheTorusMatchBruteForce) {
   std::mt19937_64 rng(7);
-  std::uniform_real_distribution<double> wide(-kPi - 0.3, kPi + 0.3), seam(2.9, 3.4), any(-4.5, 4.5);
+  std::uniform_real_distribution<double> wide(-kPi - 0.3, kPi + 0.3), seam(2.9, 3.4), any(-12.0, 12.0);
   std::vector<jl::field::Voxel<2>> voxels;
   std::vector<Eigen::Vector2d> centres;
   for (int i = 0; i < 400; ++i) {
@@ -91,6 +93,11 @@ TEST(CentreIndex, AnglesNearestOnTheTorusMatchBruteForce) {
                                        : JointPose::of_angles(any(rng), any(rng));
     for (std::size_t k : {1u, 4u, 17u, 56u, 400u, 1000u}) {
       expect_nearest(index, query, k, centres, [&](const Eigen::Vector2d& c) { return torus2(query.angles, c); }, &angles_of);
+    }
+    if (q % 10 == 0) {  // most centres, by the tree and its images (a centre met twice keeps its nearer image)
+      for (std::size_t k : {200u, 399u}) {
+        expect_nearest(index, query, k, centres, [&](const Eigen::Vector2d& c) { return torus2(query.angles, c); }, &angles_of);
+      }
     }
   }
 }
