@@ -114,7 +114,6 @@ class CentreIndex {
         const double a = rotation::wrap_angle(query[0] - c[0]), b = rotation::wrap_angle(query[1] - c[1]);
         found.push_back({a * a + b * b, i});
       }
-      std::sort(found.begin(), found.end());
     } else {
       tree2_->findNeighbors(result, query, nanoflann::SearchParams(32));
       const std::size_t primary = result.size();

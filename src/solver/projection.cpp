@@ -13,7 +13,6 @@
 #include "jointlimits/limits/check.hpp"
 #include "jointlimits/rotation/euler.hpp"
 #include "jointlimits/rotation/quaternion.hpp"
-#include "../rotation/canonicalize_inline.hpp"
 
 namespace jointlimits::solver {
 namespace {
