@@ -10,6 +10,8 @@
 // the true pose perturbed by up to ±5° per joint coordinate and 2 cm of root translation (the
 // root's rotation unperturbed, as in tests/tracking/tracker_test.cpp). 16 such frames are cycled.
 //
+// BM_LimbSearch times the limb search (track --limb-search) alone on the same frames.
+//
 // BM_TrackFrameWithLimits − BM_TrackFrameNoLimits is what the limits cost per frame: the no-limits
 // case has no model at all (its validity is checked against the model after the timing);
 // BM_TrackFrameLimitsReported has the model but does not enforce it (the checks at the result only).
@@ -20,6 +22,7 @@
 #include <filesystem>
 #include <memory>
 #include <numbers>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -192,11 +195,50 @@ void BM_TrackFrameWithLimits(benchmark::State& state) {
   track_frames(state, tracker, tracker);
 }
 
+// One tracking::search_limbs (defaults, limits enforced) per iteration, cycling over the frames,
+// from each frame's perturbed start with its right shoulder turned a further 45° about its x axis
+// (an arm that moved beyond the fit's reach). Counters: the right elbow's and wrist's mean
+// distance to the truth before and after the search.
+void BM_LimbSearch(benchmark::State& state) {
+  const jt::Tracker tracker(jt::upper_body_soft_body(), arm_model(), jt::TrackerParams{});
+  const jk::Body& body = tracker.body();
+  const std::vector<Frame>& fs = frames();
+  const auto shoulder = static_cast<std::size_t>(body.index("right_shoulder"));
+  std::vector<jk::BodyPose> starts;
+  for (const Frame& f : fs) {
+    jk::BodyPose s = f.start;
+    s.joints[shoulder].rotation = s.joints[shoulder].rotation * Eigen::Quaterniond(Eigen::AngleAxisd(45.0 * kDeg, Eigen::Vector3d::UnitX()));
+    starts.push_back(std::move(s));
+  }
+  std::vector<jk::BodyPose> found(fs.size());
+  std::size_t i = 0;
+  std::int64_t searches = 0;
+  for (auto _ : state) {
+    const std::size_t k = i++ % fs.size();
+    found[k] = jt::search_limbs(tracker, starts[k], fs[k].points);
+    ++searches;
+  }
+  double before = 0.0, after = 0.0;
+  int seen = 0;
+  for (std::size_t k = 0; k < fs.size() && k < static_cast<std::size_t>(searches); ++k) {
+    const auto want = jt::scored_joints(body, fs[k].truth), from = jt::scored_joints(body, starts[k]), to = jt::scored_joints(body, found[k]);
+    for (std::size_t j = 0; j < 2; ++j) {  // right elbow, right wrist
+      before += (from[j] - want[j]).norm();
+      after += (to[j] - want[j]).norm();
+    }
+    ++seen;
+  }
+  state.counters["points"] = static_cast<double>(fs.front().points.cols());
+  state.counters["right_arm_error_before_mm"] = seen > 0 ? 1000.0 * before / (2 * seen) : 0.0;
+  state.counters["right_arm_error_after_mm"] = seen > 0 ? 1000.0 * after / (2 * seen) : 0.0;
+  state.SetItemsProcessed(searches);
+}
+
 // A sequence folder from `jointlimits stereo-sequence` (clouds.jlpc and subject.json) and a model
 // with shoulder and elbow, run as `jointlimits track` runs them (the subject's dimensions, the
 // soft body with Attachment::kNearestSegment, frame 0 started at its true pose, prediction within
 // the limits, the default); argument limits 1 enforces the limits, 0 only reports them; starts as in
-// track_sequence:
+// track_sequence; search 1 adds the limb search's start (track_sequence's limb_search, defaults):
 //   JOINTLIMITS_BENCH_SEQUENCE=seq JOINTLIMITS_BENCH_MODEL=model.json jointlimits_bench --benchmark_filter=TrackSequenceFile
 void BM_TrackSequenceFile(benchmark::State& state) {
   const char* folder = std::getenv("JOINTLIMITS_BENCH_SEQUENCE");
@@ -238,7 +280,8 @@ void BM_TrackSequenceFile(benchmark::State& state) {
   std::int64_t frames_run = 0;
   for (auto _ : state) {
     run = jt::track_sequence(tracker, in.truth.poses.front(), in.clouds, truth, jt::Prediction::kWithinLimits,
-                             static_cast<int>(state.range(1)));
+                             static_cast<int>(state.range(1)),
+                             state.range(2) != 0 ? std::optional<jt::LimbSearch>(jt::LimbSearch{}) : std::nullopt);
     ms += run.summary.mean_ms * run.summary.frames;
     frames_run += run.summary.frames;
   }
@@ -266,4 +309,14 @@ BENCHMARK(BM_TrackFrameLimitsReported)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_TrackFrameWithLimits)->Unit(benchmark::kMillisecond);
 // starts: track_sequence's starts per frame (fitted in parallel on the hardware threads; pin the
 // benchmark to one core, `taskset -c 1`, for the one-core cost).
-BENCHMARK(BM_TrackSequenceFile)->ArgNames({"limits", "starts"})->Args({0, 1})->Args({1, 1})->Args({0, 3})->Args({1, 3})->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_LimbSearch)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_TrackSequenceFile)
+    ->ArgNames({"limits", "starts", "search"})
+    ->Args({0, 1, 0})
+    ->Args({1, 1, 0})
+    ->Args({0, 3, 0})
+    ->Args({1, 3, 0})
+    ->Args({0, 1, 1})
+    ->Args({1, 1, 1})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);

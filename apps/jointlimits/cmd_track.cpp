@@ -177,6 +177,7 @@ void register_track(CLI::App& app, GlobalOptions& g) {
     double surface_sigma = tracking::DepthNoise{}.surface_sigma;
     std::string prediction = "within-limits";
     int starts = 1;
+    bool limb_search = false;
   };
   auto st = std::make_shared<State>();
   CLI::App* cmd = app.add_subcommand("track", "fit the soft-body upper body to a sequence of point clouds, with the joint limits as "
@@ -205,6 +206,9 @@ void register_track(CLI::App& app, GlobalOptions& g) {
                   "starts fitted per frame, the best fit kept (docs/tracking.md): 1 the prediction; 2 also the previous result; 3 also "
                   "the plain constant-velocity prediction. A start equal to an earlier one is skipped; each other costs a fit")
       ->check(CLI::Range(1, 3));
+  cmd->add_flag("--limb-search", st->limb_search,
+                "one more start per frame: each limited arm moved to the rotations near its prediction that explain its points best "
+                "(with limits, valid ones only), fitted when it moved an arm; for fast limbs (docs/tracking.md, \"Limb search\")");
   cmd->add_option("--root-prior", st->root_prior, "weight of the prior holding the thorax at its predicted pose, per metre and radian (0: none)")
       ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--no-trunk-fit", st->no_trunk_fit,
@@ -268,7 +272,9 @@ void register_track(CLI::App& app, GlobalOptions& g) {
                                             : st->prediction == "truth"             ? tracking::Prediction::kTruth
                                                                                     : tracking::Prediction::kWithinLimits;
     if (prediction == tracking::Prediction::kTruth && !scored) throw InvalidInputError("track: --prediction truth needs clouds that match the subject file's frames");
-    const tracking::TrackRun run = tracking::track_sequence(tracker, truth.poses.front(), clouds, scored ? &truth : nullptr, prediction, st->starts);
+    const tracking::TrackRun run = tracking::track_sequence(tracker, truth.poses.front(), clouds, scored ? &truth : nullptr, prediction, st->starts,
+                                                            st->limb_search ? std::optional<tracking::LimbSearch>(tracking::LimbSearch{})
+                                                                            : std::nullopt);
     // Every output is built before any is written.
     const std::string csv = tracking::track_csv(tracker, run);
     std::string bvh;

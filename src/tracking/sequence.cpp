@@ -228,6 +228,20 @@ Eigen::VectorXd last_step(const kinematics::Body& body, const kinematics::BodyPo
   return v;
 }
 
+// The number of limited chains, and whether chain c's limited joints all have a margin ≥ 0
+// (NaN counts as invalid).
+int chain_count(const std::vector<LimitedJoint>& limited) {
+  int chains = 0;
+  for (const LimitedJoint& j : limited) chains = std::max(chains, j.chain + 1);
+  return chains;
+}
+bool chain_valid(const std::vector<LimitedJoint>& limited, const std::vector<double>& margins, int c) {
+  for (std::size_t k = 0; k < limited.size(); ++k) {
+    if (limited[k].chain == c && !(margins[k] >= 0.0)) return false;
+  }
+  return true;
+}
+
 // Prediction::kWithinLimits: the constant-velocity prediction from `before` and `pose`, each
 // limited chain that is valid at `pose` and invalid at the prediction scaled back to a valid
 // fraction of its velocity, by bisection between 0 (valid) and 1 (invalid).
@@ -237,18 +251,11 @@ kinematics::BodyPose predict_within_limits(const Tracker& tracker, const kinemat
   kinematics::BodyPose predicted = kinematics::retract(body, pose, v);
   const std::vector<LimitedJoint>& limited = tracker.limited_joints();
   if (!tracker.params().enforce_limits || limited.empty()) return predicted;
-  int chains = 0;
-  for (const LimitedJoint& j : limited) chains = std::max(chains, j.chain + 1);
-  auto chain_valid = [&](const std::vector<double>& margins, int c) {
-    for (std::size_t k = 0; k < limited.size(); ++k) {
-      if (limited[k].chain == c && !(margins[k] >= 0.0)) return false;
-    }
-    return true;
-  };
+  const int chains = chain_count(limited);
   const std::vector<double> now = tracker.margins(pose);
   const std::vector<double> ahead = tracker.margins(predicted);
   for (int c = 0; c < chains; ++c) {
-    if (chain_valid(ahead, c) || !chain_valid(now, c)) continue;
+    if (chain_valid(limited, ahead, c) || !chain_valid(limited, now, c)) continue;
     // The chain's joints are its own: scaling their tangent components leaves the others'.
     auto scaled = [&](double t) {
       Eigen::VectorXd w = v;
@@ -260,7 +267,7 @@ kinematics::BodyPose predict_within_limits(const Tracker& tracker, const kinemat
     double lo = 0.0, hi = 1.0;  // valid at lo, invalid at hi
     for (int it = 0; it < 8; ++it) {
       const double mid = 0.5 * (lo + hi);
-      (chain_valid(tracker.margins(kinematics::retract(body, pose, scaled(mid))), c) ? lo : hi) = mid;
+      (chain_valid(limited, tracker.margins(kinematics::retract(body, pose, scaled(mid))), c) ? lo : hi) = mid;
     }
     v = scaled(lo);
   }
@@ -283,6 +290,143 @@ kinematics::BodyPose predict(const Tracker& tracker, const kinematics::BodyPose&
   return last;
 }
 
+namespace {
+
+// search_limbs' scorer: the points, the field of the joints the chain does not move (kept from
+// the start), and per candidate that of the joints it moves, combined as SoftBody::residuals
+// would (max under kNearestSegment, sum under kSum): Σ min(D_i², L²).
+struct LimbScorer {
+  const SoftBody& soft;
+  Eigen::Matrix3Xd points;
+  std::vector<char> moved;  // per body joint: in the chain's subtree
+  Eigen::VectorXd rest_largest, rest_sum, largest, sum;
+  kinematics::BodyData kin;
+  SoftBodyData data;
+
+  LimbScorer(const SoftBody& s, Eigen::Matrix3Xd p, std::vector<char> m, const kinematics::BodyPose& start) : soft(s), points(std::move(p)), moved(std::move(m)) {
+    const auto n = points.cols();
+    rest_largest.resize(n);
+    rest_sum.resize(n);
+    largest.resize(n);
+    sum.resize(n);
+    kinematics::forward_kinematics(soft.body(), start, kin);
+    soft.prepare(kin, data);
+    std::vector<char> rest(moved.size());
+    for (std::size_t j = 0; j < moved.size(); ++j) rest[j] = moved[j] != 0 ? 0 : 1;
+    soft.segment_fields(data, points, rest, rest_largest, rest_sum);
+  }
+
+  double operator()(const kinematics::BodyPose& pose) {
+    kinematics::forward_kinematics(soft.body(), pose, kin);
+    soft.prepare(kin, data);
+    soft.segment_fields(data, points, moved, largest, sum);
+    const bool nearest = soft.params().attachment == Attachment::kNearestSegment;
+    const double level = soft.params().level;
+    const double cap = level * level;
+    double score = 0.0;
+    for (Eigen::Index i = 0; i < points.cols(); ++i) {
+      const double field = nearest ? std::max(rest_largest[i], largest[i]) : rest_sum[i] + sum[i];
+      const double d = level - field;
+      score += std::min(d * d, cap);
+    }
+    return std::isnan(score) ? std::numeric_limits<double>::infinity() : score;
+  }
+};
+
+// The candidates' tangent moves of a d-DOF joint: step and 2·step along each normalised
+// direction of {−1, 0, 1}^d other than 0, in the order of the base-3 code of the direction.
+std::vector<Eigen::VectorXd> limb_moves(int dof, double step) {
+  std::vector<Eigen::VectorXd> out;
+  int codes = 1;
+  for (int k = 0; k < dof; ++k) codes *= 3;
+  for (int code = 0; code < codes; ++code) {
+    Eigen::VectorXd d(dof);
+    for (int k = 0, c = code; k < dof; ++k, c /= 3) d[k] = static_cast<double>(c % 3 - 1);
+    if (d.squaredNorm() == 0.0) continue;
+    d.normalize();
+    out.push_back(step * d);
+    out.push_back(2.0 * step * d);
+  }
+  return out;
+}
+
+}  // namespace
+
+kinematics::BodyPose search_limbs(const Tracker& tracker, const kinematics::BodyPose& start, const Eigen::Ref<const Eigen::Matrix3Xd>& cloud,
+                                  const LimbSearch& search) {
+  if (!(search.step > 0.0 && search.step <= 0.5 * std::numbers::pi)) {
+    throw InvalidInputError("limb search: the step must be in (0, 90°]; got " + io::number_text(search.step * kDegrees) + "°");
+  }
+  if (search.keep < 1 || search.points < 1) {
+    throw InvalidInputError("limb search: keep and points must be at least 1; got " + std::to_string(search.keep) + " and " +
+                            std::to_string(search.points));
+  }
+  if (!(search.threshold >= 0.0 && std::isfinite(search.threshold))) {
+    throw InvalidInputError("limb search: the threshold must be finite and ≥ 0; got " + io::number_text(search.threshold));
+  }
+  const SoftBody& soft = tracker.soft_body();
+  const kinematics::Body& body = tracker.body();
+  kinematics::check_pose(body, start);
+  const std::vector<LimitedJoint>& limited = tracker.limited_joints();
+  const double cap = soft.params().level * soft.params().level;
+  kinematics::BodyPose pose = start;
+  kinematics::BodyData kin;
+  using Scored = std::pair<double, kinematics::BodyPose>;
+  for (int c = 0; c < chain_count(limited); ++c) {
+    std::vector<int> joints;
+    for (const LimitedJoint& j : limited) {
+      if (j.chain == c) joints.push_back(j.body_joint);
+    }
+    if (joints.empty()) continue;
+    // Parents first: in a kinematic tree a parent's index is below its child's.
+    std::sort(joints.begin(), joints.end());
+    const int first = joints.front();
+    // The chain's reach: from its first joint to its farthest descendant's origin, plus 15 cm.
+    kinematics::forward_kinematics(body, pose, kin);
+    const Vector3d origin = kin.frames[static_cast<std::size_t>(first)].origin;
+    double reach = 0.0;
+    for (int j = 0; j < body.size(); ++j) {
+      if (j != first && body.is_ancestor(first, j)) reach = std::max(reach, (kin.frames[static_cast<std::size_t>(j)].origin - origin).norm());
+    }
+    reach += 0.15;
+    std::vector<Eigen::Index> near;
+    for (Eigen::Index i = 0; i < cloud.cols(); ++i) {
+      if (cloud.col(i).allFinite() && (cloud.col(i) - origin).norm() < reach) near.push_back(i);
+    }
+    if (near.empty()) continue;
+    const std::size_t stride = (near.size() + static_cast<std::size_t>(search.points) - 1) / static_cast<std::size_t>(search.points);
+    Eigen::Matrix3Xd points(3, static_cast<Eigen::Index>((near.size() + stride - 1) / stride));
+    for (std::size_t k = 0, o = 0; k < near.size(); k += stride, ++o) points.col(static_cast<Eigen::Index>(o)) = cloud.col(near[k]);
+    std::vector<char> moved(static_cast<std::size_t>(body.size()), 0);
+    for (int j = 0; j < body.size(); ++j) moved[static_cast<std::size_t>(j)] = j == first || body.is_ancestor(first, j) ? 1 : 0;
+    LimbScorer score(soft, std::move(points), std::move(moved), pose);
+    const bool limited_search = tracker.params().enforce_limits;
+    const double base = score(pose);
+    std::vector<Scored> level{{base, pose}};
+    for (const int j : joints) {
+      const int dof = body.joint_dof(j);
+      const std::vector<Eigen::VectorXd> moves = limb_moves(dof, search.step);
+      std::vector<Scored> next = level;
+      for (const Scored& from : level) {
+        for (const Eigen::VectorXd& m : moves) {
+          Eigen::VectorXd delta = Eigen::VectorXd::Zero(body.dof());
+          delta.segment(body.tangent_offset(j), dof) = m;
+          kinematics::BodyPose candidate = kinematics::retract(body, from.second, delta);
+          if (limited_search && !chain_valid(limited, tracker.margins(candidate), c)) continue;
+          const double value = score(candidate);
+          next.emplace_back(value, std::move(candidate));
+        }
+      }
+      // Stable: on equal scores the earlier candidate (the start first) stays ahead.
+      std::stable_sort(next.begin(), next.end(), [](const Scored& a, const Scored& b) { return a.first < b.first; });
+      if (next.size() > static_cast<std::size_t>(search.keep)) next.resize(static_cast<std::size_t>(search.keep));
+      level = std::move(next);
+    }
+    if (level.front().first < base - search.threshold * cap) pose = std::move(level.front().second);
+  }
+  return pose;
+}
+
 double fit_score(const Tracker& tracker, const FrameFit& fit, std::size_t points) {
   const double s = tracker.params().robust.scale;
   const double dropped = static_cast<double>(points) - static_cast<double>(fit.inliers);
@@ -303,7 +447,7 @@ bool same_pose(const kinematics::BodyPose& a, const kinematics::BodyPose& b) {
 }  // namespace
 
 TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& start, const std::vector<io::CloudFrame>& clouds,
-                        const SequenceTruth* truth, Prediction prediction, int starts) {
+                        const SequenceTruth* truth, Prediction prediction, int starts, const std::optional<LimbSearch>& limb_search) {
   if (starts < 1 || starts > 3) throw InvalidInputError("track: starts must be 1, 2 or 3; got " + std::to_string(starts));
   if (truth != nullptr && truth->frames.size() != clouds.size()) {
     throw InvalidInputError("track: " + std::to_string(clouds.size()) + " clouds but the truth has " +
@@ -331,6 +475,7 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
     // The starts (one before frame 2: no velocity yet), fitted in parallel; the lowest fit_score
     // wins, the earlier start on ties, so the result does not depend on the threads.
     // A start equal to an earlier one is not fitted again.
+    const auto t0 = std::chrono::steady_clock::now();
     std::vector<kinematics::BodyPose> from{predicted};
     std::vector<int> label{0};  // TrackedFrame::start
     auto add = [&](kinematics::BodyPose p, int which) {
@@ -342,7 +487,7 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
     };
     if (starts > 1 && f >= 2) add(pose, 1);
     if (starts > 2 && f >= 2) add(predict(tracker, run.frames[f - 2].fit.pose, pose, Prediction::kConstantVelocity), 2);
-    const auto t0 = std::chrono::steady_clock::now();
+    if (limb_search && f >= 1 && prediction != Prediction::kTruth) add(search_limbs(tracker, predicted, clouds[f].points, *limb_search), 3);
     std::vector<FrameFit> fits(from.size());
     parallel::parallel_for(
         from.size(), [&](std::size_t b, std::size_t e) {

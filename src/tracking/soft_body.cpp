@@ -219,6 +219,38 @@ void SoftBody::residuals(const SoftBodyData& data, const Eigen::Ref<const Eigen:
   for (Eigen::Index i = 0; i < points.cols(); ++i) r[i] = point(data, points.col(i), s, false).distance;
 }
 
+void SoftBody::segment_fields(const SoftBodyData& data, const Eigen::Ref<const Eigen::Matrix3Xd>& points, const std::vector<char>& joints,
+                              Eigen::Ref<Eigen::VectorXd> largest, Eigen::Ref<Eigen::VectorXd> sum) const {
+  check_data(data);
+  if (static_cast<int>(joints.size()) != body_.size() || largest.size() != points.cols() || sum.size() != points.cols())
+    throw InvalidInputError("tracking::SoftBody::segment_fields: " + std::to_string(points.cols()) + " points and " + std::to_string(body_.size()) +
+                            " joints, got " + std::to_string(largest.size()) + " and " + std::to_string(sum.size()) + " outputs and " +
+                            std::to_string(joints.size()) + " joint flags");
+  const double s2 = params_.support * params_.support;
+  std::vector<std::size_t> chosen;
+  for (std::size_t k = 0; k < segments_.size(); ++k) {
+    if (joints[static_cast<std::size_t>(segments_[k].joint)] != 0) chosen.push_back(k);
+  }
+  for (Eigen::Index p = 0; p < points.cols(); ++p) {
+    const Vector3d x = points.col(p);
+    double best = 0.0, total = 0.0;
+    for (const std::size_t k : chosen) {
+      if (!((x - data.segment_centre[k]).squaredNorm() < segments_[k].radius2)) continue;
+      double field = 0.0;
+      for (int i = segments_[k].begin; i < segments_[k].end; ++i) {
+        const Vector3d dx = x - data.centre[static_cast<std::size_t>(i)];
+        if (!(dx.squaredNorm() < reach2_[static_cast<std::size_t>(i)])) continue;
+        const double rho2 = (data.to_unit[static_cast<std::size_t>(i)] * dx).squaredNorm();
+        if (rho2 < s2) field += (std::exp(-kappa_ * rho2) - cut_value_) * inv_norm_;
+      }
+      total += field;
+      best = std::max(best, field);
+    }
+    largest[p] = best;
+    sum[p] = total;
+  }
+}
+
 template <class Matrix>
 void SoftBody::evaluate_impl(const SoftBodyData& data, const Eigen::Ref<const Eigen::Matrix3Xd>& points, Eigen::Ref<Eigen::VectorXd> r, Matrix& J,
                              Eigen::VectorXd* gradient_norms, Eigen::Matrix3Xd* gradients) const {

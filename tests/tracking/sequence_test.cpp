@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -418,6 +419,109 @@ TEST(TrackingStarts, FitScoreChargesEveryDroppedPoint) {
   jt::FrameFit broken = holds;
   broken.cost = std::numeric_limits<double>::quiet_NaN();
   EXPECT_EQ(jt::fit_score(tracker, broken, 1000), std::numeric_limits<double>::infinity());
+}
+
+// search_limbs: an arm whose prediction is 45° off its points is put back near them; the other
+// arm, already at its points, and every joint outside the limited chains stay as they were; at
+// the truth nothing moves; bad parameters are refused.
+TEST(TrackingLimbSearch, PutsAnArmThatJumpedBackNearItsPoints) {
+  jt::TrackerParams params;
+  params.enforce_limits = false;
+  const jt::Tracker tracker(jt::upper_body_soft_body(), jl::testing::synthetic_arm_model(), params);
+  const jk::Body& body = tracker.body();
+  const jk::BodyPose truth = arms_forward(body);
+  const Eigen::Matrix3Xd cloud = jt::skin_points(tracker.soft_body(), truth, 1500, 81);
+  jk::BodyPose predicted = truth;
+  joint_of(body, predicted, "right_shoulder").rotation =
+      joint_of(body, predicted, "right_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(0.785, Eigen::Vector3d::UnitX()));
+  const jk::BodyPose found = jt::search_limbs(tracker, predicted, cloud);
+  const std::array<Eigen::Vector3d, 4> want = jt::scored_joints(body, truth);
+  const std::array<Eigen::Vector3d, 4> before = jt::scored_joints(body, predicted);
+  const std::array<Eigen::Vector3d, 4> after = jt::scored_joints(body, found);
+  // kScoredJoints: right elbow, right wrist, left elbow, left wrist.
+  for (std::size_t k = 0; k < 2; ++k) {
+    EXPECT_GT((before[k] - want[k]).norm(), 0.15) << k;
+    EXPECT_LT((after[k] - want[k]).norm(), 0.4 * (before[k] - want[k]).norm()) << k;
+  }
+  for (int j = 0; j < body.size(); ++j) {
+    const std::string& name = body.joint(j).name;
+    if (name == "right_shoulder" || name == "right_elbow") continue;
+    const auto u = static_cast<std::size_t>(j);
+    EXPECT_EQ(found.joints[u].rotation.coeffs(), predicted.joints[u].rotation.coeffs()) << name;
+    EXPECT_EQ(found.joints[u].angles, predicted.joints[u].angles) << name;
+  }
+  EXPECT_EQ(found.root_translation, predicted.root_translation);
+  // Deterministic, and nothing moves at the truth.
+  const jk::BodyPose again = jt::search_limbs(tracker, predicted, cloud);
+  for (std::size_t j = 0; j < found.joints.size(); ++j) EXPECT_EQ(again.joints[j].rotation.coeffs(), found.joints[j].rotation.coeffs());
+  const jk::BodyPose still = jt::search_limbs(tracker, truth, cloud);
+  for (std::size_t j = 0; j < truth.joints.size(); ++j) {
+    EXPECT_EQ(still.joints[j].rotation.coeffs(), truth.joints[j].rotation.coeffs()) << j;
+    EXPECT_EQ(still.joints[j].angles, truth.joints[j].angles) << j;
+  }
+  jt::LimbSearch strict;
+  strict.threshold = 1e9;  // no candidate is that much better: the start comes back
+  const jk::BodyPose kept = jt::search_limbs(tracker, predicted, cloud, strict);
+  for (std::size_t j = 0; j < predicted.joints.size(); ++j) EXPECT_EQ(kept.joints[j].rotation.coeffs(), predicted.joints[j].rotation.coeffs());
+  for (const jt::LimbSearch bad : {jt::LimbSearch{0.0}, jt::LimbSearch{2.0}, jt::LimbSearch{0.4, 0}, jt::LimbSearch{0.4, 4, 0},
+                                   jt::LimbSearch{0.4, 4, 600, -1.0}, jt::LimbSearch{0.4, 4, 600, std::nan("")}}) {
+    EXPECT_THROW((void)jt::search_limbs(tracker, predicted, cloud, bad), jl::InvalidInputError);
+  }
+}
+
+// With the limits enforced the search scores only candidates whose arm is valid: points of an
+// elbow bent backwards past the model's limit draw the unconstrained search past it, while the
+// constrained one stays valid.
+TEST(TrackingLimbSearch, WithLimitsOnlyValidArmsAreCandidates) {
+  jt::TrackerParams params;
+  const jt::Tracker limited(jt::upper_body_soft_body(), jl::testing::synthetic_arm_model(), params);
+  params.enforce_limits = false;
+  const jt::Tracker free(jt::upper_body_soft_body(), jl::testing::synthetic_arm_model(), params);
+  const jk::Body& body = limited.body();
+  jk::BodyPose truth = arms_forward(body);
+  joint_of(body, truth, "right_elbow").angles[0] = -50.0 * std::numbers::pi / 180.0;
+  ASSERT_FALSE(limited.valid(truth));
+  jk::BodyPose predicted = truth;
+  joint_of(body, predicted, "right_elbow").angles[0] = 40.0 * std::numbers::pi / 180.0;
+  ASSERT_TRUE(limited.valid(predicted));
+  const Eigen::Matrix3Xd cloud = jt::skin_points(limited.soft_body(), truth, 1500, 82);
+  const jk::BodyPose in = jt::search_limbs(limited, predicted, cloud);
+  const jk::BodyPose out = jt::search_limbs(free, predicted, cloud);
+  EXPECT_TRUE(limited.valid(in));
+  EXPECT_FALSE(limited.valid(out));
+  const auto elbow = static_cast<std::size_t>(body.index("right_elbow"));
+  const double a_in = in.joints[elbow].angles[0];
+  const double a_out = out.joints[elbow].angles[0];
+  EXPECT_LT(a_out, 0.0);  // bent backwards, towards the points
+  EXPECT_LT(a_out, a_in);
+}
+
+// In a sequence, an arm that jumps 60° in one frame is lost from the prediction alone and held
+// with the limb search's start, which is kept there (TrackedFrame::start 3).
+TEST(TrackingLimbSearch, ASequenceKeepsTheSearchedStartWhereAnArmJumped) {
+  jt::TrackerParams params;
+  params.enforce_limits = false;
+  const jt::Tracker tracker(jt::upper_body_soft_body(), jl::testing::synthetic_arm_model(), params);
+  const jk::Body& body = tracker.body();
+  const jk::BodyPose pose = arms_forward(body);
+  jt::SequenceTruth truth;
+  std::vector<jl::io::CloudFrame> clouds;
+  constexpr int kJump = 3;
+  for (int f = 0; f < 6; ++f) {
+    jk::BodyPose at = pose;
+    const double swing = f >= kJump ? 60.0 * std::numbers::pi / 180.0 : 0.0;
+    joint_of(body, at, "right_shoulder").rotation =
+        joint_of(body, at, "right_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(swing, Eigen::Vector3d::UnitX()));
+    add_frame(tracker, f, at, at, 90 + static_cast<std::uint64_t>(f), clouds, truth);
+  }
+  const jt::TrackRun plain = jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kWithinLimits, 1);
+  const jt::TrackRun searched =
+      jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kWithinLimits, 1, jt::LimbSearch{});
+  EXPECT_GT(plain.frames[kJump].max_error, 0.10);
+  EXPECT_EQ(plain.summary.restarted_frames, 0);
+  EXPECT_EQ(searched.frames[kJump].start, 3);
+  for (std::size_t f = 0; f < searched.frames.size(); ++f) EXPECT_LT(searched.frames[f].max_error, 0.03) << f;
+  EXPECT_GT(searched.summary.restarted_frames, 0);
 }
 
 }  // namespace

@@ -316,6 +316,47 @@ TEST(SoftBodyDistance, BulkEvaluationMatchesSinglePointsInBothLayouts) {
               m, sb.metaballs().size(), sb.body().dof(), ms_row, ms_col, ms_res);
 }
 
+// segment_fields over two complementary sets of joints: the larger of their largest fields is the
+// field residuals() uses under kNearestSegment (exactly), the sum of their sums the one under kSum
+// (up to rounding); an empty set gives zeros; wrong sizes are refused.
+TEST(SoftBodyDistance, SegmentFieldsOfAPartitionGiveTheWholeField) {
+  std::mt19937_64 rng(11);
+  for (const tr::Attachment a : {tr::Attachment::kNearestSegment, tr::Attachment::kSum}) {
+    tr::SoftBodyParams params;
+    params.attachment = a;
+    const tr::SoftBody sb = tr::upper_body_soft_body({}, {}, params);
+    const Posed p = place(sb, random_pose(sb.body(), rng));
+    const Eigen::Matrix3Xd X = points_near_skin(sb, p, 800, 0.03, rng);
+    Eigen::VectorXd r(X.cols());
+    sb.residuals(p.data, X, r);
+    std::vector<char> even(static_cast<std::size_t>(sb.body().size())), odd(even.size()), none(even.size(), 0);
+    for (std::size_t j = 0; j < even.size(); ++j) {
+      even[j] = j % 2 == 0 ? 1 : 0;
+      odd[j] = 1 - even[j];
+    }
+    Eigen::VectorXd l1(X.cols()), s1(X.cols()), l2(X.cols()), s2(X.cols());
+    sb.segment_fields(p.data, X, even, l1, s1);
+    sb.segment_fields(p.data, X, odd, l2, s2);
+    int reached = 0;
+    for (Eigen::Index i = 0; i < X.cols(); ++i) {
+      if (a == tr::Attachment::kNearestSegment) {
+        EXPECT_EQ(sb.params().level - std::max(l1[i], l2[i]), r[i]) << i;
+      } else {
+        EXPECT_NEAR(sb.params().level - (s1[i] + s2[i]), r[i], 1e-12) << i;
+      }
+      EXPECT_LE(l1[i], s1[i]);
+      reached += l1[i] > 0.0 && l2[i] > 0.0 ? 1 : 0;
+    }
+    EXPECT_GT(reached, 20);  // both sets reach some points: the combination is exercised
+    sb.segment_fields(p.data, X, none, l1, s1);
+    EXPECT_EQ(l1.cwiseAbs().maxCoeff(), 0.0);
+    EXPECT_EQ(s1.cwiseAbs().maxCoeff(), 0.0);
+    Eigen::VectorXd short_out(X.cols() - 1);
+    EXPECT_THROW(sb.segment_fields(p.data, X, even, short_out, s1), jl::InvalidInputError);
+    EXPECT_THROW(sb.segment_fields(p.data, X, std::vector<char>(3, 1), l1, s1), jl::InvalidInputError);
+  }
+}
+
 TEST(SoftBodyDistance, UnchangedWhenPointsAndRootMoveRigidlyTogether) {
   const tr::SoftBody sb = tr::upper_body_soft_body();
   std::mt19937_64 rng(13);

@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cstdint>
+#include <numbers>
 #include <optional>
 #include <string>
 #include <vector>
@@ -59,7 +60,7 @@ struct TrackedFrame {
   FrameFit fit;
   double milliseconds = 0.0;  ///< wall time of the frame's fits (Tracker::fit, once per start)
   /// The start whose fit was kept (track_sequence's `starts`): 0 the prediction, 1 the previous
-  /// result, 2 the plain constant-velocity prediction.
+  /// result, 2 the plain constant-velocity prediction, 3 the limb search's (LimbSearch).
   int start = 0;
   int points = 0;
   /// With truth: per scored joint, the distance to the true joint (metres), and the largest.
@@ -144,6 +145,34 @@ struct SequenceBody {
 /// scores +∞.
 [[nodiscard]] double fit_score(const Tracker& tracker, const FrameFit& fit, std::size_t points);
 
+/// A search over the limbs' joint rotations that gives track_sequence one more start
+/// (docs/tracking.md, "Limb search"): a limb that moved farther between two frames than the fit
+/// reaches (a wrist 15–28 cm at 14 Hz on the benchmark's fast clips) is put back near its points
+/// before the fit, which then competes with the fit from the prediction by fit_score.
+struct LimbSearch {
+  /// The rotation step, radians: each joint's candidates are moved by `step` and 2·`step` along
+  /// each of the 3^d − 1 directions of {−1, 0, 1}^d (normalised) of its d-DOF tangent space.
+  double step = 25.0 * std::numbers::pi / 180.0;
+  int keep = 4;         ///< candidates kept after each joint of the chain (the best by score)
+  int points = 600;     ///< at most this many cloud points within the limb's reach are scored
+  /// A limb is moved only if its best candidate scores this many saturated points better than
+  /// the start (the score's unit, L² per point: SoftBody's level squared).
+  double threshold = 5.0;
+};
+
+/// For each limited chain (Tracker::limited_joints: an arm's shoulder and elbow), parents first:
+/// candidates are generated joint by joint from the `keep` best of the joint before (the start
+/// itself always among the first joint's), each scored as Σ min(D_i², L²) over at most `points`
+/// cloud points within the chain's reach of its first joint (every k-th of them; D the soft
+/// body's algebraic distance at the candidate, L its level). With TrackerParams::enforce_limits,
+/// a candidate whose chain is invalid under the model is not scored. The chain takes its best
+/// candidate if that scores more than `threshold`·L² below the start, and keeps the start
+/// otherwise; the other joints keep theirs. Deterministic.
+/// @throws InvalidInputError on a bad parameter (step not in (0, π/2], keep or points < 1,
+///         threshold < 0 or not finite) or as kinematics::check_pose.
+[[nodiscard]] kinematics::BodyPose search_limbs(const Tracker& tracker, const kinematics::BodyPose& start,
+                                                const Eigen::Ref<const Eigen::Matrix3Xd>& cloud, const LimbSearch& search = {});
+
 /// Tracks `clouds` in order: frame k starts from the prediction, frame 0 from `start`.
 /// With `truth` (same frame count), scores every frame.
 ///
@@ -155,11 +184,15 @@ struct SequenceBody {
 /// one under kConstantVelocity, and under kWithinLimits whenever no arm was shortened (always
 /// without enforcement). Each start fitted costs a fit; they run in parallel on the hardware
 /// threads, and the result does not depend on them (docs/tracking.md, "Several starts").
+/// With `limb_search`, from frame 1 on (except under kTruth) one more start competes, last:
+/// search_limbs from the prediction (skipped when it moved no limb). Its time counts in the
+/// frame's milliseconds.
 /// @throws InvalidInputError if truth is given with another frame count, starts is not 1–3,
-///         prediction is kTruth without the truth, or as Tracker::fit.
+///         prediction is kTruth without the truth, or as Tracker::fit and search_limbs.
 [[nodiscard]] TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& start,
                                       const std::vector<io::CloudFrame>& clouds, const SequenceTruth* truth = nullptr,
-                                      Prediction prediction = Prediction::kWithinLimits, int starts = 1);
+                                      Prediction prediction = Prediction::kWithinLimits, int starts = 1,
+                                      const std::optional<LimbSearch>& limb_search = std::nullopt);
 
 /// The per-frame CSV (docs/tracking.md): frame, time, points, iterations, milliseconds, cost,
 /// inliers, valid, projected, start_projected, one margin column per limited joint, the angles of the 1- and

@@ -125,6 +125,16 @@ class SoftBody {
   /// @throws InvalidInputError if r.size() != m or data was not prepared for this body.
   void residuals(const SoftBodyData& data, const Eigen::Ref<const Eigen::Matrix3Xd>& points, Eigen::Ref<Eigen::VectorXd> r) const;
 
+  /// Per point, the field of the segments (a segment: the metaballs of one joint) whose joint
+  /// has `joints[j]` set: their largest F_j in `largest` and their sum in `sum` (each sized m).
+  /// The field at x is max(largest over a partition of the joints) under kNearestSegment and the
+  /// sum of the sums under kSum (up to rounding), so a caller that moves only some joints can
+  /// keep the others' part (tracking::search_limbs).
+  /// @throws InvalidInputError if joints.size() is not the body's joint count, an output's size
+  ///         is not m, or data does not fit.
+  void segment_fields(const SoftBodyData& data, const Eigen::Ref<const Eigen::Matrix3Xd>& points, const std::vector<char>& joints,
+                      Eigen::Ref<Eigen::VectorXd> largest, Eigen::Ref<Eigen::VectorXd> sum) const;
+
   /// r as residuals(), and J_D_theta (m × n): row i = ∂D(x_i, Θ)/∂θ in the body's tangent layout.
   /// Column-major storage (solver::Task::jacobian) or row-major; every entry is written.
   /// @throws InvalidInputError if r.size() != m, J is not m × body().dof(), or data does not fit.
