@@ -292,6 +292,8 @@ void register_track(CLI::App& app, GlobalOptions& g) {
       j["sequence"] = st->sequence;
       j["depth_noise"] = params.depth_noise.has_value();
       j["radial_residuals"] = params.radial_residuals;
+      j["starts"] = st->starts;
+      j["limb_search"] = st->limb_search;
       if (trunk) {
         j["trunk_fit"] = {{"points", trunk->points}, {"iterations", trunk->iterations}, {"cost_before", trunk->cost_before},
                           {"cost_after", trunk->cost_after}};

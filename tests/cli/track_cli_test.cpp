@@ -284,6 +284,25 @@ TEST_F(TrackCli, NoLimitsTracksAndStillReportsTheLimits) {
   }
   EXPECT_EQ(restarted, three.value("restarted_frames", -1));
   EXPECT_EQ(parse_object(ok({"track", seq, "--model", m, "--json"})).value("restarted_frames", -1), 0);
+  EXPECT_EQ(three.value("starts", -1), 3);
+  EXPECT_EQ(three.value("limb_search", true), false);
+  // The limb search: one more start from frame 1 on, labelled 3 when its fit is kept.
+  const std::string search_csv = path("search.csv");
+  const json searched = parse_object(ok({"track", seq, "--model", m, "--limb-search", "--csv", search_csv, "--json"}));
+  EXPECT_EQ(searched.value("frames", -1), 5);
+  EXPECT_EQ(searched.value("limb_search", false), true);
+  const Csv lc = parse_csv(slurp(search_csv));
+  ASSERT_EQ(lc.rows.size(), 5u);
+  int kept = 0;
+  for (std::size_t k = 0; k < lc.rows.size(); ++k) {
+    const std::string& start = lc.rows[k][lc.column("start")];
+    EXPECT_TRUE(start == "0" || start == "3") << start;
+    if (k == 0) {
+      EXPECT_EQ(start, "0");
+    }
+    kept += start == "3" ? 1 : 0;
+  }
+  EXPECT_EQ(kept, searched.value("restarted_frames", -1));
   const Result bad_starts = run({"track", seq, "--model", m, "--starts", "4"});
   EXPECT_NE(bad_starts.code, 0);
   EXPECT_TRUE(contains(bad_starts.err, "--starts")) << describe(bad_starts);
