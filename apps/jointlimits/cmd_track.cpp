@@ -88,6 +88,7 @@ nlohmann::json summary_json(const tracking::TrackSummary& s, bool scored) {
                       {"projected_frames", s.projected_frames},
                       {"start_projected_frames", s.start_projected_frames},
                       {"restarted_frames", s.restarted_frames},
+                      {"searched_frames", s.searched_frames},
                       {"mean_ms", s.mean_ms},
                       {"max_ms", s.max_ms},
                       {"mean_iterations", s.mean_iterations}};

@@ -352,8 +352,9 @@ std::vector<Eigen::VectorXd> limb_moves(int dof, double step) {
 
 }  // namespace
 
-kinematics::BodyPose search_limbs(const Tracker& tracker, const kinematics::BodyPose& start, const Eigen::Ref<const Eigen::Matrix3Xd>& cloud,
-                                  const LimbSearch& search) {
+namespace {
+
+void check_limb_search(const LimbSearch& search) {
   if (!(search.step > 0.0 && search.step <= 0.5 * std::numbers::pi)) {
     throw InvalidInputError("limb search: the step must be in (0, 90°]; got " + io::number_text(search.step * kDegrees) + "°");
   }
@@ -364,6 +365,13 @@ kinematics::BodyPose search_limbs(const Tracker& tracker, const kinematics::Body
   if (!(search.threshold >= 0.0 && std::isfinite(search.threshold))) {
     throw InvalidInputError("limb search: the threshold must be finite and ≥ 0; got " + io::number_text(search.threshold));
   }
+}
+
+}  // namespace
+
+kinematics::BodyPose search_limbs(const Tracker& tracker, const kinematics::BodyPose& start, const Eigen::Ref<const Eigen::Matrix3Xd>& cloud,
+                                  const LimbSearch& search) {
+  check_limb_search(search);
   const SoftBody& soft = tracker.soft_body();
   const kinematics::Body& body = tracker.body();
   kinematics::check_pose(body, start);
@@ -381,7 +389,10 @@ kinematics::BodyPose search_limbs(const Tracker& tracker, const kinematics::Body
     // Parents first: in a kinematic tree a parent's index is below its child's.
     std::sort(joints.begin(), joints.end());
     const int first = joints.front();
-    // The chain's reach: from its first joint to its farthest descendant's origin, plus 15 cm.
+    // The chain's reach at the start: from its first joint to its farthest descendant's origin,
+    // plus 15 cm. A bent arm's is shorter than a straight one's, and so are the points scored:
+    // the longest path of joint offsets instead (the reach of any pose) scored more of the
+    // trunk's points and tracked worse (docs/tracking.md, "Limb search").
     kinematics::forward_kinematics(body, pose, kin);
     const Vector3d origin = kin.frames[static_cast<std::size_t>(first)].origin;
     double reach = 0.0;
@@ -422,7 +433,11 @@ kinematics::BodyPose search_limbs(const Tracker& tracker, const kinematics::Body
       if (next.size() > static_cast<std::size_t>(search.keep)) next.resize(static_cast<std::size_t>(search.keep));
       level = std::move(next);
     }
-    if (level.front().first < base - search.threshold * cap) pose = std::move(level.front().second);
+    // Only the chain's joints are taken: retract renormalises every ball joint, which must not
+    // touch the others.
+    if (level.front().first < base - search.threshold * cap) {
+      for (const int j : joints) pose.joints[static_cast<std::size_t>(j)] = level.front().second.joints[static_cast<std::size_t>(j)];
+    }
   }
   return pose;
 }
@@ -454,6 +469,7 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
                             std::to_string(truth->frames.size()) + " frames");
   }
   if (prediction == Prediction::kTruth && truth == nullptr) throw InvalidInputError("track: starting every frame at the truth needs the truth");
+  if (limb_search) check_limb_search(*limb_search);
   TrackRun run;
   run.truth = truth;
   kinematics::BodyPose pose = start;
@@ -480,14 +496,17 @@ TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& star
     std::vector<int> label{0};  // TrackedFrame::start
     auto add = [&](kinematics::BodyPose p, int which) {
       for (const kinematics::BodyPose& q : from) {
-        if (same_pose(p, q)) return;
+        if (same_pose(p, q)) return false;
       }
       from.push_back(std::move(p));
       label.push_back(which);
+      return true;
     };
     if (starts > 1 && f >= 2) add(pose, 1);
     if (starts > 2 && f >= 2) add(predict(tracker, run.frames[f - 2].fit.pose, pose, Prediction::kConstantVelocity), 2);
-    if (limb_search && f >= 1 && prediction != Prediction::kTruth) add(search_limbs(tracker, predicted, clouds[f].points, *limb_search), 3);
+    if (limb_search && f >= 1 && prediction != Prediction::kTruth) {
+      s.searched_frames += add(search_limbs(tracker, predicted, clouds[f].points, *limb_search), 3) ? 1 : 0;
+    }
     std::vector<FrameFit> fits(from.size());
     parallel::parallel_for(
         from.size(), [&](std::size_t b, std::size_t e) {

@@ -303,6 +303,10 @@ TEST_F(TrackCli, NoLimitsTracksAndStillReportsTheLimits) {
     kept += start == "3" ? 1 : 0;
   }
   EXPECT_EQ(kept, searched.value("restarted_frames", -1));
+  // The search moved an arm on some frame (its start was fitted): the flag took effect.
+  EXPECT_GT(searched.value("searched_frames", -1), 0);
+  EXPECT_GE(searched.value("searched_frames", -1), kept);
+  EXPECT_EQ(three.value("searched_frames", -1), 0);
   const Result bad_starts = run({"track", seq, "--model", m, "--starts", "4"});
   EXPECT_NE(bad_starts.code, 0);
   EXPECT_TRUE(contains(bad_starts.err, "--starts")) << describe(bad_starts);

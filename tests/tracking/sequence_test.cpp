@@ -425,48 +425,95 @@ TEST(TrackingStarts, FitScoreChargesEveryDroppedPoint) {
 // arm, already at its points, and every joint outside the limited chains stay as they were; at
 // the truth nothing moves; bad parameters are refused.
 TEST(TrackingLimbSearch, PutsAnArmThatJumpedBackNearItsPoints) {
+  for (const jt::Attachment attachment : {jt::Attachment::kSum, jt::Attachment::kNearestSegment}) {
+    SCOPED_TRACE(attachment == jt::Attachment::kSum ? "sum" : "nearest segment");
+    jt::TrackerParams params;
+    params.enforce_limits = false;
+    jt::SoftBodyParams soft;
+    soft.attachment = attachment;
+    const jt::Tracker tracker(jt::upper_body_soft_body({}, {}, soft), jl::testing::synthetic_arm_model(), params);
+    const jk::Body& body = tracker.body();
+    jk::BodyPose truth = arms_forward(body);
+    // A quaternion of norm 2 (a pose may hold any non-zero one; kinematics normalises it), which
+    // retract would normalise: it must come back bit for bit all the same.
+    joint_of(body, truth, "left_shoulder").rotation.coeffs() *= 2.0;
+    const Eigen::Matrix3Xd cloud = jt::skin_points(tracker.soft_body(), truth, 1500, 81);
+    jk::BodyPose predicted = truth;
+    joint_of(body, predicted, "right_shoulder").rotation =
+        joint_of(body, predicted, "right_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(0.785, Eigen::Vector3d::UnitX()));
+    const jk::BodyPose found = jt::search_limbs(tracker, predicted, cloud);
+    const std::array<Eigen::Vector3d, 4> want = jt::scored_joints(body, truth);
+    const std::array<Eigen::Vector3d, 4> before = jt::scored_joints(body, predicted);
+    const std::array<Eigen::Vector3d, 4> after = jt::scored_joints(body, found);
+    // kScoredJoints: right elbow, right wrist, left elbow, left wrist.
+    for (std::size_t k = 0; k < 2; ++k) {
+      EXPECT_GT((before[k] - want[k]).norm(), 0.15) << k;
+      EXPECT_LT((after[k] - want[k]).norm(), 0.4 * (before[k] - want[k]).norm()) << k;
+    }
+    for (int j = 0; j < body.size(); ++j) {
+      const std::string& name = body.joint(j).name;
+      if (name == "right_shoulder" || name == "right_elbow") continue;
+      const auto u = static_cast<std::size_t>(j);
+      EXPECT_EQ(found.joints[u].rotation.coeffs(), predicted.joints[u].rotation.coeffs()) << name;
+      EXPECT_EQ(found.joints[u].angles, predicted.joints[u].angles) << name;
+    }
+    EXPECT_EQ(found.root_translation, predicted.root_translation);
+    // Deterministic, and nothing moves at the truth.
+    const jk::BodyPose again = jt::search_limbs(tracker, predicted, cloud);
+    for (std::size_t j = 0; j < found.joints.size(); ++j) EXPECT_EQ(again.joints[j].rotation.coeffs(), found.joints[j].rotation.coeffs());
+    const jk::BodyPose still = jt::search_limbs(tracker, truth, cloud);
+    for (std::size_t j = 0; j < truth.joints.size(); ++j) {
+      EXPECT_EQ(still.joints[j].rotation.coeffs(), truth.joints[j].rotation.coeffs()) << j;
+      EXPECT_EQ(still.joints[j].angles, truth.joints[j].angles) << j;
+    }
+    jt::LimbSearch strict;
+    strict.threshold = 1e9;  // no candidate is that much better: the start comes back
+    const jk::BodyPose kept = jt::search_limbs(tracker, predicted, cloud, strict);
+    for (std::size_t j = 0; j < predicted.joints.size(); ++j) EXPECT_EQ(kept.joints[j].rotation.coeffs(), predicted.joints[j].rotation.coeffs());
+    for (const jt::LimbSearch bad : {jt::LimbSearch{0.0}, jt::LimbSearch{2.0}, jt::LimbSearch{0.4, 0}, jt::LimbSearch{0.4, 4, 0},
+                                     jt::LimbSearch{0.4, 4, 600, -1.0}, jt::LimbSearch{0.4, 4, 600, std::nan("")}}) {
+      EXPECT_THROW((void)jt::search_limbs(tracker, predicted, cloud, bad), jl::InvalidInputError);
+    }
+  }
+}
+
+// A cloud of the hand alone (points at least 5 cm beyond the wrist) draws the arm to it. (The
+// forearm's field reaches there too, so this does not prove that the hand's field moves with
+// the arm.) An elbow off alone is corrected at the elbow, the shoulder kept: the start is among
+// the shoulder's candidates that the elbow's are made from.
+TEST(TrackingLimbSearch, HandPointsAloneDrawTheArmAndAnElbowOffAloneMovesOnlyTheElbow) {
   jt::TrackerParams params;
   params.enforce_limits = false;
   const jt::Tracker tracker(jt::upper_body_soft_body(), jl::testing::synthetic_arm_model(), params);
   const jk::Body& body = tracker.body();
   const jk::BodyPose truth = arms_forward(body);
-  const Eigen::Matrix3Xd cloud = jt::skin_points(tracker.soft_body(), truth, 1500, 81);
+  const std::array<Eigen::Vector3d, 4> want = jt::scored_joints(body, truth);
+  const Eigen::Matrix3Xd skin = jt::skin_points(tracker.soft_body(), truth, 6000, 83);
+  jk::BodyData kin;
+  jk::forward_kinematics(body, truth, kin);
+  const Eigen::Vector3d wrist = kin.frames[static_cast<std::size_t>(body.index("right_wrist"))].origin;
+  const Eigen::Vector3d elbow = kin.frames[static_cast<std::size_t>(body.index("right_elbow"))].origin;
+  std::vector<Eigen::Index> hand;
+  for (Eigen::Index i = 0; i < skin.cols(); ++i) {
+    // At least 5 cm beyond the wrist along the forearm: the hand's, out of the forearm's reach.
+    if ((skin.col(i) - wrist).norm() < 0.2 && (skin.col(i) - wrist).dot((wrist - elbow).normalized()) > 0.05) hand.push_back(i);
+  }
+  ASSERT_GT(hand.size(), 30u);
+  Eigen::Matrix3Xd cloud(3, static_cast<Eigen::Index>(hand.size()));
+  for (std::size_t k = 0; k < hand.size(); ++k) cloud.col(static_cast<Eigen::Index>(k)) = skin.col(hand[k]);
   jk::BodyPose predicted = truth;
   joint_of(body, predicted, "right_shoulder").rotation =
       joint_of(body, predicted, "right_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(0.785, Eigen::Vector3d::UnitX()));
   const jk::BodyPose found = jt::search_limbs(tracker, predicted, cloud);
-  const std::array<Eigen::Vector3d, 4> want = jt::scored_joints(body, truth);
-  const std::array<Eigen::Vector3d, 4> before = jt::scored_joints(body, predicted);
-  const std::array<Eigen::Vector3d, 4> after = jt::scored_joints(body, found);
-  // kScoredJoints: right elbow, right wrist, left elbow, left wrist.
-  for (std::size_t k = 0; k < 2; ++k) {
-    EXPECT_GT((before[k] - want[k]).norm(), 0.15) << k;
-    EXPECT_LT((after[k] - want[k]).norm(), 0.4 * (before[k] - want[k]).norm()) << k;
-  }
-  for (int j = 0; j < body.size(); ++j) {
-    const std::string& name = body.joint(j).name;
-    if (name == "right_shoulder" || name == "right_elbow") continue;
-    const auto u = static_cast<std::size_t>(j);
-    EXPECT_EQ(found.joints[u].rotation.coeffs(), predicted.joints[u].rotation.coeffs()) << name;
-    EXPECT_EQ(found.joints[u].angles, predicted.joints[u].angles) << name;
-  }
-  EXPECT_EQ(found.root_translation, predicted.root_translation);
-  // Deterministic, and nothing moves at the truth.
-  const jk::BodyPose again = jt::search_limbs(tracker, predicted, cloud);
-  for (std::size_t j = 0; j < found.joints.size(); ++j) EXPECT_EQ(again.joints[j].rotation.coeffs(), found.joints[j].rotation.coeffs());
-  const jk::BodyPose still = jt::search_limbs(tracker, truth, cloud);
-  for (std::size_t j = 0; j < truth.joints.size(); ++j) {
-    EXPECT_EQ(still.joints[j].rotation.coeffs(), truth.joints[j].rotation.coeffs()) << j;
-    EXPECT_EQ(still.joints[j].angles, truth.joints[j].angles) << j;
-  }
-  jt::LimbSearch strict;
-  strict.threshold = 1e9;  // no candidate is that much better: the start comes back
-  const jk::BodyPose kept = jt::search_limbs(tracker, predicted, cloud, strict);
-  for (std::size_t j = 0; j < predicted.joints.size(); ++j) EXPECT_EQ(kept.joints[j].rotation.coeffs(), predicted.joints[j].rotation.coeffs());
-  for (const jt::LimbSearch bad : {jt::LimbSearch{0.0}, jt::LimbSearch{2.0}, jt::LimbSearch{0.4, 0}, jt::LimbSearch{0.4, 4, 0},
-                                   jt::LimbSearch{0.4, 4, 600, -1.0}, jt::LimbSearch{0.4, 4, 600, std::nan("")}}) {
-    EXPECT_THROW((void)jt::search_limbs(tracker, predicted, cloud, bad), jl::InvalidInputError);
-  }
+  const double before = (jt::scored_joints(body, predicted)[1] - want[1]).norm();
+  EXPECT_LT((jt::scored_joints(body, found)[1] - want[1]).norm(), 0.5 * before);  // the right wrist
+  // The elbow alone off by 45° of flexion.
+  jk::BodyPose bent = truth;
+  joint_of(body, bent, "right_elbow").angles[0] += 0.785;
+  const jk::BodyPose fixed = jt::search_limbs(tracker, bent, jt::skin_points(tracker.soft_body(), truth, 1500, 84));
+  const auto shoulder = static_cast<std::size_t>(body.index("right_shoulder"));
+  EXPECT_EQ(fixed.joints[shoulder].rotation.coeffs(), bent.joints[shoulder].rotation.coeffs());
+  EXPECT_LT((jt::scored_joints(body, fixed)[1] - want[1]).norm(), 0.5 * (jt::scored_joints(body, bent)[1] - want[1]).norm());
 }
 
 // With the limits enforced the search scores only candidates whose arm is valid: points of an
@@ -518,10 +565,22 @@ TEST(TrackingLimbSearch, ASequenceKeepsTheSearchedStartWhereAnArmJumped) {
   const jt::TrackRun searched =
       jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kWithinLimits, 1, jt::LimbSearch{});
   EXPECT_GT(plain.frames[kJump].max_error, 0.10);
-  EXPECT_EQ(plain.summary.restarted_frames, 0);
+  EXPECT_EQ(plain.summary.searched_frames, 0);
   EXPECT_EQ(searched.frames[kJump].start, 3);
+  EXPECT_GE(searched.summary.searched_frames, searched.summary.restarted_frames);
   for (std::size_t f = 0; f < searched.frames.size(); ++f) EXPECT_LT(searched.frames[f].max_error, 0.03) << f;
   EXPECT_GT(searched.summary.restarted_frames, 0);
+  // A bad search is refused before any frame, even where no frame would search.
+  const std::vector<jl::io::CloudFrame> one(clouds.begin(), clouds.begin() + 1);
+  jt::SequenceTruth first = truth;
+  first.frames.resize(1);
+  first.poses.resize(1);
+  first.joints.resize(1);
+  first.floor.resize(1);
+  jt::LimbSearch bad;
+  bad.keep = 0;
+  EXPECT_THROW((void)jt::track_sequence(tracker, truth.poses.front(), one, &first, jt::Prediction::kWithinLimits, 1, bad),
+               jl::InvalidInputError);
 }
 
 }  // namespace

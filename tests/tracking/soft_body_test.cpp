@@ -340,7 +340,7 @@ TEST(SoftBodyDistance, SegmentFieldsOfAPartitionGiveTheWholeField) {
     int reached = 0;
     for (Eigen::Index i = 0; i < X.cols(); ++i) {
       if (a == tr::Attachment::kNearestSegment) {
-        EXPECT_EQ(sb.params().level - std::max(l1[i], l2[i]), r[i]) << i;
+        EXPECT_NEAR(sb.params().level - std::max(l1[i], l2[i]), r[i], 1e-14) << i;  // the same sums: equal but for contraction
       } else {
         EXPECT_NEAR(sb.params().level - (s1[i] + s2[i]), r[i], 1e-12) << i;
       }

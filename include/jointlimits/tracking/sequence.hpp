@@ -58,7 +58,9 @@ struct TrackedFrame {
   std::int64_t frame = 0;
   double time = 0.0;
   FrameFit fit;
-  double milliseconds = 0.0;  ///< wall time of the frame's fits (Tracker::fit, once per start)
+  /// Wall time of the frame's starts (their predictions and the limb search) and fits
+  /// (Tracker::fit, once per start).
+  double milliseconds = 0.0;
   /// The start whose fit was kept (track_sequence's `starts`): 0 the prediction, 1 the previous
   /// result, 2 the plain constant-velocity prediction, 3 the limb search's (LimbSearch).
   int start = 0;
@@ -89,6 +91,7 @@ struct TrackSummary {
   int projected_frames = 0;
   int start_projected_frames = 0;  ///< frames whose kept fit's start pose was projected first
   int restarted_frames = 0;        ///< frames whose kept fit came from another start than the prediction
+  int searched_frames = 0;         ///< frames whose limb search moved a limb, so that its start was fitted too
 };
 
 struct TrackRun {
@@ -164,10 +167,13 @@ struct LimbSearch {
 /// candidates are generated joint by joint from the `keep` best of the joint before (the start
 /// itself always among the first joint's), each scored as Σ min(D_i², L²) over at most `points`
 /// cloud points within the chain's reach of its first joint (every k-th of them; D the soft
-/// body's algebraic distance at the candidate, L its level). With TrackerParams::enforce_limits,
-/// a candidate whose chain is invalid under the model is not scored. The chain takes its best
-/// candidate if that scores more than `threshold`·L² below the start, and keeps the start
-/// otherwise; the other joints keep theirs. Deterministic.
+/// body's algebraic distance at the candidate, L its level; the reach is the distance from the
+/// first joint to its farthest descendant at the start, plus 15 cm). With
+/// TrackerParams::enforce_limits, a candidate whose chain is invalid under the model is not
+/// scored. The chain takes its best candidate if that scores more than `threshold`·L² below the
+/// start (`threshold` points of the scored subsample), and keeps the start otherwise; every
+/// joint outside the chains keeps its state bit for bit. A tracker without a model has no chain:
+/// the start comes back. Deterministic.
 /// @throws InvalidInputError on a bad parameter (step not in (0, π/2], keep or points < 1,
 ///         threshold < 0 or not finite) or as kinematics::check_pose.
 [[nodiscard]] kinematics::BodyPose search_limbs(const Tracker& tracker, const kinematics::BodyPose& start,
@@ -188,7 +194,8 @@ struct LimbSearch {
 /// search_limbs from the prediction (skipped when it moved no limb). Its time counts in the
 /// frame's milliseconds.
 /// @throws InvalidInputError if truth is given with another frame count, starts is not 1–3,
-///         prediction is kTruth without the truth, or as Tracker::fit and search_limbs.
+///         prediction is kTruth without the truth, a limb_search parameter is out of range
+///         (before any frame), or as Tracker::fit.
 [[nodiscard]] TrackRun track_sequence(const Tracker& tracker, const kinematics::BodyPose& start,
                                       const std::vector<io::CloudFrame>& clouds, const SequenceTruth* truth = nullptr,
                                       Prediction prediction = Prediction::kWithinLimits, int starts = 1,
