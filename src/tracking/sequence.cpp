@@ -350,10 +350,6 @@ std::vector<Eigen::VectorXd> limb_moves(int dof, double step) {
   return out;
 }
 
-}  // namespace
-
-namespace {
-
 void check_limb_search(const LimbSearch& search) {
   if (!(search.step > 0.0 && search.step <= 0.5 * std::numbers::pi)) {
     throw InvalidInputError("limb search: the step must be in (0, 90°]; got " + io::number_text(search.step * kDegrees) + "°");

@@ -27,6 +27,12 @@ jk::JointState& joint_of(const jk::Body& body, jk::BodyPose& p, const std::strin
   return p.joints[static_cast<std::size_t>(body.index(name))];
 }
 
+// Joint `name` of `p` (a ball joint) turned further by `angle` about its own x axis.
+void turn_about_x(const jk::Body& body, jk::BodyPose& p, const std::string& name, double angle) {
+  jk::JointState& j = joint_of(body, p, name);
+  j.rotation = j.rotation * Eigen::Quaterniond(Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitX()));
+}
+
 // The neutral pose 1.3 m up and 2 m in front of the camera, both elbows bent (1.2, 0.2) rad and
 // both shoulders turned 0.6 rad about z: valid under the synthetic arm model.
 jk::BodyPose arms_forward(const jk::Body& body) {
@@ -220,7 +226,7 @@ TEST(TrackingScore, OrientationErrorsSeeWhatPositionsCannot) {
   std::vector<jl::io::CloudFrame> clouds;
   jk::BodyPose off = pose;
   joint(off, "right_elbow").angles[1] += 100.0 * std::numbers::pi / 180.0;
-  joint(off, "left_shoulder").rotation = joint(off, "left_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(30.0 * std::numbers::pi / 180.0, Eigen::Vector3d::UnitX()));
+  turn_about_x(body, off, "left_shoulder", 30.0 * std::numbers::pi / 180.0);
   for (int f = 0; f < 3; ++f) add_frame(tracker, f, pose, off, 20 + static_cast<std::uint64_t>(f), clouds, truth);
   const jt::TrackRun run = jt::track_sequence(tracker, pose, clouds, &truth);
   const jt::TrackSummary& s = run.summary;
@@ -362,7 +368,6 @@ TEST(TrackingStarts, TheBestOfSeveralStartsHoldsAnArmThatStopped) {
   params.enforce_limits = false;  // the starts alone
   const jt::Tracker tracker(jt::upper_body_soft_body(), jl::testing::synthetic_arm_model(), params);
   const jk::Body& body = tracker.body();
-  const auto joint = [&](jk::BodyPose& p, const char* name) -> jk::JointState& { return joint_of(body, p, name); };
   jk::BodyPose pose = arms_forward(body);
   jt::SequenceTruth truth;
   std::vector<jl::io::CloudFrame> clouds;
@@ -373,7 +378,7 @@ TEST(TrackingStarts, TheBestOfSeveralStartsHoldsAnArmThatStopped) {
   for (int f = 0; f < kFrames; ++f) {
     jk::BodyPose at = pose;
     const double swing = angles[static_cast<std::size_t>(f)] * std::numbers::pi / 180.0;
-    joint(at, "right_shoulder").rotation = joint(pose, "right_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(swing, Eigen::Vector3d::UnitX()));
+    turn_about_x(body, at, "right_shoulder", swing);
     add_frame(tracker, f, at, at, 60 + static_cast<std::uint64_t>(f), clouds, truth);
   }
   const jt::TrackRun one = jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kWithinLimits, 1);
@@ -439,8 +444,7 @@ TEST(TrackingLimbSearch, PutsAnArmThatJumpedBackNearItsPoints) {
     joint_of(body, truth, "left_shoulder").rotation.coeffs() *= 2.0;
     const Eigen::Matrix3Xd cloud = jt::skin_points(tracker.soft_body(), truth, 1500, 81);
     jk::BodyPose predicted = truth;
-    joint_of(body, predicted, "right_shoulder").rotation =
-        joint_of(body, predicted, "right_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(0.785, Eigen::Vector3d::UnitX()));
+    turn_about_x(body, predicted, "right_shoulder", 0.785);
     const jk::BodyPose found = jt::search_limbs(tracker, predicted, cloud);
     const std::array<Eigen::Vector3d, 4> want = jt::scored_joints(body, truth);
     const std::array<Eigen::Vector3d, 4> before = jt::scored_joints(body, predicted);
@@ -502,8 +506,7 @@ TEST(TrackingLimbSearch, HandPointsAloneDrawTheArmAndAnElbowOffAloneMovesOnlyThe
   Eigen::Matrix3Xd cloud(3, static_cast<Eigen::Index>(hand.size()));
   for (std::size_t k = 0; k < hand.size(); ++k) cloud.col(static_cast<Eigen::Index>(k)) = skin.col(hand[k]);
   jk::BodyPose predicted = truth;
-  joint_of(body, predicted, "right_shoulder").rotation =
-      joint_of(body, predicted, "right_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(0.785, Eigen::Vector3d::UnitX()));
+  turn_about_x(body, predicted, "right_shoulder", 0.785);
   const jk::BodyPose found = jt::search_limbs(tracker, predicted, cloud);
   const double before = (jt::scored_joints(body, predicted)[1] - want[1]).norm();
   EXPECT_LT((jt::scored_joints(body, found)[1] - want[1]).norm(), 0.5 * before);  // the right wrist
@@ -557,8 +560,7 @@ TEST(TrackingLimbSearch, ASequenceKeepsTheSearchedStartWhereAnArmJumped) {
   for (int f = 0; f < 6; ++f) {
     jk::BodyPose at = pose;
     const double swing = f >= kJump ? 60.0 * std::numbers::pi / 180.0 : 0.0;
-    joint_of(body, at, "right_shoulder").rotation =
-        joint_of(body, at, "right_shoulder").rotation * Eigen::Quaterniond(Eigen::AngleAxisd(swing, Eigen::Vector3d::UnitX()));
+    turn_about_x(body, at, "right_shoulder", swing);
     add_frame(tracker, f, at, at, 90 + static_cast<std::uint64_t>(f), clouds, truth);
   }
   const jt::TrackRun plain = jt::track_sequence(tracker, truth.poses.front(), clouds, &truth, jt::Prediction::kWithinLimits, 1);

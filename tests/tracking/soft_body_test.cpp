@@ -317,8 +317,9 @@ TEST(SoftBodyDistance, BulkEvaluationMatchesSinglePointsInBothLayouts) {
 }
 
 // segment_fields over two complementary sets of joints: the larger of their largest fields is the
-// field residuals() uses under kNearestSegment (exactly), the sum of their sums the one under kSum
-// (up to rounding); an empty set gives zeros; wrong sizes are refused.
+// field residuals() uses under kNearestSegment (the same sums: equal but for contraction), the sum
+// of their sums the one under kSum (up to rounding); an empty set gives zeros; wrong sizes are
+// refused.
 TEST(SoftBodyDistance, SegmentFieldsOfAPartitionGiveTheWholeField) {
   std::mt19937_64 rng(11);
   for (const tr::Attachment a : {tr::Attachment::kNearestSegment, tr::Attachment::kSum}) {
