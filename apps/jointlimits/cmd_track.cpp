@@ -3,6 +3,7 @@
 // jointlimits track --model M DIR [-o OUT.bvh] [--csv OUT.csv] [--no-limits] [...]: tracks it.
 #include <algorithm>
 #include <filesystem>
+#include <iomanip>
 #include <iostream>
 #include <memory>
 #include <optional>
@@ -123,6 +124,9 @@ void register_stereo_sequence(CLI::App& app, GlobalOptions& g) {
   cmd->add_option("--start", st->start, "first motion frame (index from 0)")->check(CLI::NonNegativeNumber);
   cmd->add_option("--frames", st->frames, "benchmark frames")->check(CLI::Range(1, 100000));
   cmd->add_option("--rate", st->options.rate, "benchmark frame rate, Hz")->check(CLI::PositiveNumber);
+  cmd->add_option("--source-rate", st->options.source_rate,
+                  "frame rate of a motion that states none, Hz: required for AMC files (HDM05 and CMU record at 120)")
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--seed", st->options.seed, "random seed (noise, outliers, holes, point choice)");
   cmd->add_option("--sigma-d", st->options.noise.sigma_disparity, "disparity noise σ_d, pixels")->check(CLI::NonNegativeNumber);
   cmd->add_option("--outliers", st->options.noise.outlier_fraction, "fraction of mismatched points")->check(CLI::Range(0.0, 1.0));
@@ -138,6 +142,15 @@ void register_stereo_sequence(CLI::App& app, GlobalOptions& g) {
     const io::SkeletonMotion motion = capture::read_skeleton(st->input, io);
     const std::optional<capture::SkeletonMap> map = capture::SkeletonMap::detect(motion);
     if (!map) throw InvalidInputError(st->input + ": no built-in skeleton map fits this skeleton (docs/trc-bvh.md)");
+    if (motion.rate <= 0.0 && !(st->options.source_rate > 0.0)) {
+      throw InvalidInputError(st->input + ": the motion states no frame rate (an AMC file has none): give --source-rate (HDM05 and CMU: 120)");
+    }
+    if (motion.rate > 0.0 && st->options.source_rate > 0.0) {
+      std::ostringstream stated;
+      stated << std::setprecision(6) << motion.rate;
+      throw InvalidInputError(st->input + ": the motion states its own frame rate (" + stated.str() +
+                              " Hz); --source-rate is for motions that state none (AMC)");
+    }
     const synthetic::StereoSequence seq = synthetic::make_stereo_sequence(motion, st->start, st->frames, st->options);
     const tracking::SubjectMotion subject = tracking::subject_motion(motion, *map);
     std::vector<std::int64_t> indices, numbers;

@@ -27,6 +27,7 @@
 #include "support/bandai_bvh.hpp"
 #include "jointlimits/io/bvh.hpp"
 #include "jointlimits/io/point_cloud.hpp"
+#include "jointlimits/testing/data.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -418,6 +419,30 @@ TEST_F(TrackCli, MoreFramesThanTheMotionHoldsFailsAndWritesNoFolder) {
   const Result r = fails({"stereo-sequence", bvh, "-o", path("long"), "--frames", "29"}, bvh);
   EXPECT_TRUE(contains(r.err, "28")) << "the error should say how many frames fit:\n" << describe(r);
   EXPECT_FALSE(fs::exists(path("long")));
+}
+
+// An AMC motion states no frame rate: stereo-sequence asks for --source-rate, naming the file,
+// writes nothing without it, and resamples at it; a BVH, which states its own, refuses it.
+TEST_F(TrackCli, AmcMotionsNeedTheSourceRateAndBvhMotionsRefuseIt) {
+  const auto amc = jointlimits::testing::data_file("amc/hdm05/HDM_bd_grabHighR_001_120.amc");
+  if (!amc || !jointlimits::testing::data_file("amc/hdm05/HDM_bd.asf")) GTEST_SKIP() << "shared data not available";
+  const Result r = fails({"stereo-sequence", amc->string(), "-o", path("no_rate"), "--frames", "5"}, amc->string());
+  EXPECT_TRUE(contains(r.err, "--source-rate")) << describe(r);
+  EXPECT_FALSE(fs::exists(path("no_rate")));
+  ok({"--quiet", "stereo-sequence", amc->string(), "-o", path("amc"), "--frames", "5", "--source-rate", "120"});
+  const json sj = json::parse(slurp(fs::path(path("amc")) / "sequence.json"));
+  EXPECT_EQ(sj.at("source_rate_hz").get<double>(), 120.0);
+  // Frame k shows the motion's frame round(k · 120 / 14).
+  const Csv truth = parse_csv(slurp(fs::path(path("amc")) / "ground_truth.csv"));
+  ASSERT_LT(truth.column("source_frame"), truth.header.size());
+  ASSERT_EQ(truth.rows.size(), 5u);
+  for (std::size_t k = 0; k < 5; ++k) {
+    EXPECT_EQ(truth.number(k, "source_frame") - truth.number(0, "source_frame"), std::round(static_cast<double>(k) * 120.0 / 14.0)) << k;
+  }
+  const std::string bvh = motion();
+  const Result b = fails({"stereo-sequence", bvh, "-o", path("bvh_rate"), "--frames", "5", "--source-rate", "120"}, bvh);
+  EXPECT_TRUE(contains(b.err, "states its own frame rate")) << describe(b);
+  EXPECT_FALSE(fs::exists(path("bvh_rate")));
 }
 
 // Outputs are all or nothing: an unwritable BVH path leaves no CSV behind.
