@@ -21,13 +21,13 @@ constexpr double kPi = 3.14159265358979323846;
 
 const std::vector<SkeletonMap>& builtin_maps() {
   static const std::vector<SkeletonMap> maps = {
-      {"cmu-bvh", "Chest2", "Neck",
+      {"cmu-bvh", "Chest2", "Neck", "Head",
        {"RightShoulder", "RightElbow", "RightElbow", "RightWrist"},
        {"LeftShoulder", "LeftElbow", "LeftElbow", "LeftWrist"}},
-      {"bandai-namco-bvh", "Chest", "Neck",
+      {"bandai-namco-bvh", "Chest", "Neck", "Head",
        {"UpperArm_R", "LowerArm_R", "LowerArm_R", "Hand_R"},
        {"UpperArm_L", "LowerArm_L", "LowerArm_L", "Hand_L"}},
-      {"acclaim-asf", "thorax", "lowerneck",
+      {"acclaim-asf", "thorax", "lowerneck", "head",
        {"rhumerus", "rradius", "rwrist", "rwrist"},
        {"lhumerus", "lradius", "lwrist", "lwrist"}},
   };

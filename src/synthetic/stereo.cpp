@@ -351,7 +351,7 @@ BodyJoints find_body_joints(const io::SkeletonMotion& m) {
   b.pelvis = joint_index(m, acclaim ? "root" : "Hips", map->name);
   b.thorax = joint_index(m, map->thorax, map->name);
   b.neck = joint_index(m, map->neck, map->name);
-  b.head = joint_index(m, acclaim ? "head" : "Head", map->name);
+  b.head = joint_index(m, map->head, map->name);
   b.right = limbs(m, *map, capture::Side::kRight);
   b.left = limbs(m, *map, capture::Side::kLeft);
   return b;

@@ -40,10 +40,11 @@ SubjectMotion subject_motion(const io::SkeletonMotion& s, const capture::Skeleto
   const auto legs_r = capture::leg_joints(map, capture::Side::kRight), legs_l = capture::leg_joints(map, capture::Side::kLeft);
   const bool hips = !legs_r.empty() && !legs_l.empty() && s.find(legs_r[0].skeleton_joint) >= 0 && s.find(legs_l[0].skeleton_joint) >= 0;
   const std::size_t pr = hips ? map.index(s, legs_r[0].skeleton_joint) : 0, pl = hips ? map.index(s, legs_l[0].skeleton_joint) : 0;
+  const int head = map.head.empty() ? -1 : s.find(map.head);
   const auto frames = static_cast<std::size_t>(s.frames());
   std::vector<Matrix3d> R_WT(frames);
   std::vector<Eigen::Matrix3Xd> positions(frames);
-  Vector3d mid_T = Vector3d::Zero(), neck_T = Vector3d::Zero(), pelvis_T = Vector3d::Zero();
+  Vector3d mid_T = Vector3d::Zero(), neck_T = Vector3d::Zero(), pelvis_T = Vector3d::Zero(), head_T = Vector3d::Zero();
   double width = 0.0, upper = 0.0, fore = 0.0, hip = 0.0;
   for (std::size_t f = 0; f < frames; ++f) {
     R_WT[f] = s.global(static_cast<std::int64_t>(f), th).toRotationMatrix() * thorax.calibration;
@@ -53,6 +54,7 @@ SubjectMotion subject_motion(const io::SkeletonMotion& s, const capture::Skeleto
     auto in_T = [&](const Vector3d& p) { return Vector3d(R_WT[f].transpose() * (p - col(th))); };
     mid_T += in_T(0.5 * (col(hr) + col(hl)));
     neck_T += in_T(col(neck));
+    if (head >= 0) head_T += in_T(col(static_cast<std::size_t>(head)));
     pelvis_T += in_T(hips ? Vector3d(0.5 * (col(pr) + col(pl))) : col(0));
     width += 0.5 * (col(hr) - col(hl)).norm();
     upper += 0.5 * ((col(scored[0]) - col(hr)).norm() + (col(scored[2]) - col(hl)).norm());
@@ -71,6 +73,14 @@ SubjectMotion subject_motion(const io::SkeletonMotion& s, const capture::Skeleto
   d.neck_height = neck_offset.y();
   d.pelvis_depth = pelvis_offset.x();
   d.pelvis_height = pelvis_offset.y();
+  // The head's centre: the skull-base joint's mean offset from the neck joint in T, carried on
+  // along it by kHeadCentreBeyondJoint (scaled with the upper arm); its lateral part is dropped.
+  const Vector3d skull_base = (head_T - neck_T) * inv;
+  if (head >= 0 && skull_base.norm() > 1e-3) {
+    const Vector3d centre = skull_base + kHeadCentreBeyondJoint * (d.upper_arm / kReferenceUpperArm) * skull_base.normalized();
+    d.head_depth = centre.x();
+    d.head_height = centre.y();
+  }
   if (!(d.upper_arm > 1e-3) || !(d.forearm > 1e-3) || !(d.shoulder_width > 1e-3) || !(d.pelvis_height < 0.0)) {
     throw InvalidInputError(s.source + ": coincident arm joints, or the pelvis not below the shoulders");
   }

@@ -157,6 +157,12 @@ TEST_F(TrackCli, StereoSequenceWritesCloudsTruthSequenceAndSubject) {
   EXPECT_NEAR(subject.at("dimensions").at("shoulder_width").get<double>(), 0.18, 1e-6);
   EXPECT_NEAR(subject.at("dimensions").at("upper_arm").get<double>(), 0.28, 1e-6);
   EXPECT_NEAR(subject.at("dimensions").at("forearm").get<double>(), 0.25, 1e-6);
+  // The head's centre: the skull base (Head, 10 cm up and 1 cm forward of Neck) carried 8.5 cm
+  // farther, scaled by the 28 cm upper arm; no lateral part, so the two offsets keep its length.
+  const double head_depth = subject.at("dimensions").at("head_depth").get<double>();
+  const double head_height = subject.at("dimensions").at("head_height").get<double>();
+  EXPECT_NEAR(std::hypot(head_depth, head_height), std::hypot(0.10, 0.01) + 0.085 * 0.28 / 0.27, 1e-6);
+  EXPECT_GT(head_height, 0.18);
   const json sj = json::parse(slurp(fs::path(seq) / "sequence.json"));
   EXPECT_TRUE(sj.is_object());
 }

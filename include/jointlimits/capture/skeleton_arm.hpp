@@ -47,10 +47,12 @@ struct SkeletonMap {
   std::string name;    ///< "cmu-bvh", "bandai-namco-bvh", "acclaim-asf"
   std::string thorax;  ///< joint whose frame moves with the thorax; its origin is the thorax point
   std::string neck;    ///< joint above the thorax (defines up at rest)
+  std::string head;    ///< joint whose origin is the base of the skull (the head bone's start); optional
   SkeletonArmJoints right, left;
 
   /// The built-in maps for the skeletons of the shared data (CMU BVH, Bandai Namco BVH, Acclaim
-  /// ASF as used by CMU and HDM05); nullopt when no built-in map has all its joints in `skeleton`.
+  /// ASF as used by CMU and HDM05); nullopt when no built-in map has all its joints in `skeleton`
+  /// (the head excepted).
   [[nodiscard]] static std::optional<SkeletonMap> detect(const io::SkeletonMotion& skeleton);
   /// The index of joint `name` in `skeleton`.
   /// @throws InvalidInputError naming the joint, the file and this map when it is absent.

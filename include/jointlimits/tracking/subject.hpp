@@ -16,7 +16,15 @@
 /// - **Dimensions.** Shoulder half-width: half the rest distance between the shoulder joints;
 ///   upper arm and forearm: the rest distances shoulder → elbow → wrist, averaged over the two
 ///   sides; pelvis from the skeleton's root joint; hip width from the hip joints when the map's
-///   legs are in the skeleton; neck from the neck joint. Everything else keeps its default.
+///   legs are in the skeleton; neck from the neck joint; head from the map's head joint when the
+///   skeleton has it (below). Everything else keeps its default.
+/// - **Head.** The map's head joint is the base of the skull (BVH `Head`, ASF `head`), 6–17 cm
+///   above the neck joint depending on the skeleton. The head's centre is taken
+///   kHeadCentreBeyondJoint farther along the neck → head direction (the mean offset in T, its
+///   lateral part dropped), scaled by upper_arm / kReferenceUpperArm: an adult's skull centre
+///   about 8.5 cm above its base, the proportion the stereo benchmark's capsule head uses too
+///   (docs/stereo-benchmark.md). Before 2026-12-24 the head kept the default 16 cm above the neck
+///   on every skeleton, 9 cm too low on HDM05's (docs/tracking.md).
 ///
 /// The skeleton's shoulder joints move with its clavicles; the body's shoulders are fixed on the
 /// thorax. So even at the true pose the body's elbows and wrists sit up to a few centimetres from
@@ -34,6 +42,11 @@
 #include "jointlimits/kinematics/body.hpp"
 
 namespace jointlimits::tracking {
+
+/// The head's centre beyond the skull-base joint, metres, for an upper arm of kReferenceUpperArm.
+inline constexpr double kHeadCentreBeyondJoint = 0.085;
+/// The upper-arm length the head's proportion is given for, metres.
+inline constexpr double kReferenceUpperArm = 0.27;
 
 /// The arm joints scored: right elbow, right wrist, left elbow, left wrist.
 inline constexpr std::array<const char*, 4> kScoredJoints{"right_elbow", "right_wrist", "left_elbow", "left_wrist"};
