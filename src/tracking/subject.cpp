@@ -75,11 +75,15 @@ SubjectMotion subject_motion(const io::SkeletonMotion& s, const capture::Skeleto
   d.pelvis_height = pelvis_offset.y();
   // The head's centre: the skull-base joint's mean offset from the neck joint in T, carried on
   // along it by kHeadCentreBeyondJoint (scaled with the upper arm); its lateral part is dropped.
+  // A centre that would not lie above the neck keeps the default head.
   const Vector3d skull_base = (head_T - neck_T) * inv;
   if (head >= 0 && skull_base.norm() > 1e-3) {
-    const Vector3d centre = skull_base + kHeadCentreBeyondJoint * (d.upper_arm / kReferenceUpperArm) * skull_base.normalized();
-    d.head_depth = centre.x();
-    d.head_height = centre.y();
+    const double scale = std::clamp(d.upper_arm / kReferenceUpperArm, 0.5, 2.0);
+    const Vector3d centre = skull_base + kHeadCentreBeyondJoint * scale * skull_base.normalized();
+    if (centre.y() > 0.0) {
+      d.head_depth = centre.x();
+      d.head_height = centre.y();
+    }
   }
   if (!(d.upper_arm > 1e-3) || !(d.forearm > 1e-3) || !(d.shoulder_width > 1e-3) || !(d.pelvis_height < 0.0)) {
     throw InvalidInputError(s.source + ": coincident arm joints, or the pelvis not below the shoulders");

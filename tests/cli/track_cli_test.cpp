@@ -1,6 +1,6 @@
 // End-to-end tests of `jointlimits stereo-sequence` and `jointlimits track` (docs/tracking.md,
 // docs/stereo-benchmark.md). Like cli_test.cpp they run the built binary (JOINTLIMITS_CLI) and
-// need no shared data: each test writes a small Bandai-Namco-like BVH (the built-in
+// need no shared data (but one, on an HDM05 AMC clip, skipped without it): each test writes a small Bandai-Namco-like BVH (the built-in
 // "bandai-namco-bvh" map: Hips, Spine, Chest, Neck, Head, Shoulder/UpperArm/LowerArm/Hand and
 // UpperLeg/LowerLeg/Foot per side, centimetres, T-pose rest, 60 frames at 30 fps of both arms
 // slowly abducting and bending) and a small model of the synthetic subject (synth + learn).
@@ -163,6 +163,7 @@ TEST_F(TrackCli, StereoSequenceWritesCloudsTruthSequenceAndSubject) {
   const double head_height = subject.at("dimensions").at("head_height").get<double>();
   EXPECT_NEAR(std::hypot(head_depth, head_height), std::hypot(0.10, 0.01) + 0.085 * 0.28 / 0.27, 1e-6);
   EXPECT_GT(head_height, 0.18);
+  EXPECT_GT(head_depth, 0.0);  // forward: the Head joint is 1 cm in front of the Neck
   const json sj = json::parse(slurp(fs::path(seq) / "sequence.json"));
   EXPECT_TRUE(sj.is_object());
 }

@@ -15,6 +15,7 @@
 #include "jointlimits/rotation/quaternion.hpp"
 #include "jointlimits/testing/data.hpp"
 #include "jointlimits/testing/models.hpp"
+#include "support/bandai_bvh.hpp"
 
 namespace jl = jointlimits;
 namespace jk = jointlimits::kinematics;
@@ -171,6 +172,41 @@ TEST(TrackingSkeletonMotion, BvhRoundTripKeepsTheBodysJointPositions) {
     }
   }
   EXPECT_THROW((void)jt::skeleton_motion(body, poses, 0.0, "x"), jl::InvalidInputError);
+}
+
+// The head's centre is measured from the map's head joint: its offset from the neck carried
+// kHeadCentreBeyondJoint farther (scaled with the upper arm); a skeleton without that joint
+// keeps the default head.
+TEST(TrackingSubject, HeadIsMeasuredFromTheSkullBaseJointOrKeptWithoutIt) {
+  const std::string hierarchy = jointlimits::test_support::bandai_hierarchy("Zrotation Xrotation Yrotation", false);
+  std::string motion = "MOTION\nFrames: 3\nFrame Time: 0.0333333333333\n";
+  for (int f = 0; f < 3; ++f) {
+    motion += "0 95 0 0 0 0";
+    // Spine, Chest, Neck, Head; per side (left, then right) Shoulder, UpperArm lowered 60° from
+    // the T-pose about z, LowerArm bent 30°–70° about y, Hand.
+    for (int j = 0; j < 4; ++j) motion += " 0 0 0";
+    const std::string flex = std::to_string(30 + 20 * f);
+    motion += " 0 0 0 -60 0 0 0 0 -" + flex + " 0 0 0";
+    motion += " 0 0 0 60 0 0 0 0 " + flex + " 0 0 0";
+    motion += "\n";
+  }
+  const jl::io::SkeletonMotion with_head = jl::io::parse_bvh(hierarchy + motion, "head.bvh");
+  const auto map = jl::capture::SkeletonMap::detect(with_head);
+  ASSERT_TRUE(map.has_value());
+  const jk::UpperBodyDimensions d = jt::subject_motion(with_head, *map).dimensions;
+  // Head: 10 cm up and 1 cm forward of Neck, no lateral part; upper arm 28 cm.
+  EXPECT_NEAR(std::hypot(d.head_depth, d.head_height), std::hypot(0.10, 0.01) + jt::kHeadCentreBeyondJoint * 0.28 / jt::kReferenceUpperArm, 1e-9);
+  EXPECT_GT(d.head_depth, 0.0);
+  // The same skeleton with its head joint renamed: the map still fits, the head is the default.
+  std::string renamed = hierarchy;
+  renamed.replace(renamed.find("JOINT Head"), 10, "JOINT Skull");
+  const jl::io::SkeletonMotion without = jl::io::parse_bvh(renamed + motion, "skull.bvh");
+  ASSERT_TRUE(jl::capture::SkeletonMap::detect(without).has_value());
+  const jk::UpperBodyDimensions defaults;
+  const jk::UpperBodyDimensions e = jt::subject_motion(without, *map).dimensions;
+  EXPECT_EQ(e.head_height, defaults.head_height);
+  EXPECT_EQ(e.head_depth, defaults.head_depth);
+  EXPECT_EQ(e.upper_arm, d.upper_arm);
 }
 
 // On slash_002, whose elbow joints also carry forearm twist, the body at the subject's poses

@@ -47,7 +47,9 @@ struct SkeletonMap {
   std::string name;    ///< "cmu-bvh", "bandai-namco-bvh", "acclaim-asf"
   std::string thorax;  ///< joint whose frame moves with the thorax; its origin is the thorax point
   std::string neck;    ///< joint above the thorax (defines up at rest)
-  std::string head;    ///< joint whose origin is the base of the skull (the head bone's start); optional
+  /// Joint whose origin is the base of the skull (the head bone's start). detect() does not
+  /// require it (the arm and capture code do not use it); the stereo renderer does.
+  std::string head;
   SkeletonArmJoints right, left;
 
   /// The built-in maps for the skeletons of the shared data (CMU BVH, Bandai Namco BVH, Acclaim

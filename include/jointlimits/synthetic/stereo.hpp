@@ -51,7 +51,7 @@ struct BodyJoints {
   int pelvis = -1;  ///< the pelvis joint (cmu/bandai "Hips", acclaim "root")
   int thorax = -1;  ///< SkeletonMap::thorax
   int neck = -1;    ///< SkeletonMap::neck
-  int head = -1;    ///< "Head" / "head": the base of the skull
+  int head = -1;    ///< SkeletonMap::head: the base of the skull (required here)
   struct Limbs {
     int shoulder = -1, elbow = -1, wrist = -1;  ///< SkeletonMap humerus, elbow, wrist
     /// First joint below the wrist (breadth first) whose offset is at least 1 cm: gives the

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// A motion-capture skeleton as the tracker's subject (docs/tracking.md): the built-in upper
-/// body's dimensions measured on the skeleton's rest pose, and per frame the skeleton's pose in
+/// body's dimensions measured on the skeleton's motion, and per frame the skeleton's pose in
 /// the body's coordinates (the ground truth a tracker starts from and is scored against).
 ///
 /// - **Thorax.** The body's root frame is the anatomical thorax T of capture::thorax_calibration
@@ -13,18 +13,21 @@
 ///   mirrored right-arm coordinates, as kinematics::upper_body's mirrored joints store them):
 ///   the same rotations a limit model learned from this skeleton sees. Wrists and neck stay at
 ///   their zero pose (not measured).
-/// - **Dimensions.** Shoulder half-width: half the rest distance between the shoulder joints;
-///   upper arm and forearm: the rest distances shoulder → elbow → wrist, averaged over the two
-///   sides; pelvis from the skeleton's root joint; hip width from the hip joints when the map's
+/// - **Dimensions**, averaged over the frames (rest poses need not be anatomical). Shoulder
+///   half-width: half the distance between the shoulder joints; upper arm and forearm: the
+///   distances shoulder → elbow → wrist, averaged over the two sides; pelvis from the skeleton's root joint; hip width from the hip joints when the map's
 ///   legs are in the skeleton; neck from the neck joint; head from the map's head joint when the
 ///   skeleton has it (below). Everything else keeps its default.
 /// - **Head.** The map's head joint is the base of the skull (BVH `Head`, ASF `head`), 6–17 cm
 ///   above the neck joint depending on the skeleton. The head's centre is taken
 ///   kHeadCentreBeyondJoint farther along the neck → head direction (the mean offset in T, its
-///   lateral part dropped), scaled by upper_arm / kReferenceUpperArm: an adult's skull centre
-///   about 8.5 cm above its base, the proportion the stereo benchmark's capsule head uses too
-///   (docs/stereo-benchmark.md). Before 2026-12-24 the head kept the default 16 cm above the neck
-///   on every skeleton, 9 cm too low on HDM05's (docs/tracking.md).
+///   lateral part dropped), scaled by upper_arm / kReferenceUpperArm clamped to [0.5, 2]: an
+///   adult's skull centre about 8.5 cm above its base, the proportion the stereo benchmark's
+///   capsule head uses too (docs/stereo-benchmark.md; it scales by the first frame's arms, this
+///   by the mean, so the two agree closely, not exactly). Without the head joint, with it
+///   within 1 mm of the neck, or with a centre not above the neck, the default head is kept.
+///   Before 2026-12-24 the head kept the default 16 cm above the neck on every skeleton, 9 cm
+///   too low on HDM05's (docs/tracking.md).
 ///
 /// The skeleton's shoulder joints move with its clavicles; the body's shoulders are fixed on the
 /// thorax. So even at the true pose the body's elbows and wrists sit up to a few centimetres from
