@@ -15,11 +15,12 @@
 ///   their zero pose (not measured).
 /// - **Dimensions**, averaged over the frames (rest poses need not be anatomical). Shoulder
 ///   half-width: half the distance between the shoulder joints; upper arm and forearm: the
-///   distances shoulder → elbow → wrist, averaged over the two sides; pelvis from the skeleton's root joint; hip width from the hip joints when the map's
-///   legs are in the skeleton; neck from the neck joint; head from the map's head joint when the
-///   skeleton has it (below). Everything else keeps its default.
-/// - **Head.** The map's head joint is the base of the skull (BVH `Head`, ASF `head`), 6–17 cm
-///   above the neck joint depending on the skeleton. The head's centre is taken
+///   distances shoulder → elbow → wrist, averaged over the two sides; pelvis from the
+///   skeleton's root joint; hip width from the hip joints when the map's legs are in the
+///   skeleton; neck from the neck joint; head from the map's head joint when the skeleton has
+///   it (below). Everything else keeps its default.
+/// - **Head.** The map's head joint is the base of the skull (BVH `Head`, ASF `head`): about
+///   6 cm above the neck joint on Bandai Namco's skeletons, 17 cm on HDM05's. The head's centre is taken
 ///   kHeadCentreBeyondJoint farther along the neck → head direction (the mean offset in T, its
 ///   lateral part dropped), scaled by upper_arm / kReferenceUpperArm clamped to [0.5, 2]: an
 ///   adult's skull centre about 8.5 cm above its base, the proportion the stereo benchmark's
