@@ -1,9 +1,10 @@
 // End-to-end tests of `jointlimits stereo-sequence` and `jointlimits track` (docs/tracking.md,
-// docs/stereo-benchmark.md). Like cli_test.cpp they run the built binary (JOINTLIMITS_CLI) and
-// need no shared data (but one, on an HDM05 AMC clip, skipped without it): each test writes a small Bandai-Namco-like BVH (the built-in
-// "bandai-namco-bvh" map: Hips, Spine, Chest, Neck, Head, Shoulder/UpperArm/LowerArm/Hand and
-// UpperLeg/LowerLeg/Foot per side, centimetres, T-pose rest, 60 frames at 30 fps of both arms
-// slowly abducting and bending) and a small model of the synthetic subject (synth + learn).
+// docs/stereo-benchmark.md). Like cli_test.cpp they run the built binary (JOINTLIMITS_CLI) and need
+// no shared data (but one, on an HDM05 AMC clip, skipped without it): each test writes a small
+// Bandai-Namco-like BVH (the built-in "bandai-namco-bvh" map: Hips, Spine, Chest, Neck, Head,
+// Shoulder/UpperArm/LowerArm/Hand and UpperLeg/LowerLeg/Foot per side, centimetres, T-pose rest, 60
+// frames at 30 fps of both arms slowly abducting and bending) and a small model of the synthetic
+// subject (synth + learn).
 #include <gtest/gtest.h>
 
 #include <fstream>

@@ -19,16 +19,16 @@
 ///   skeleton's root joint; hip width from the hip joints when the map's legs are in the
 ///   skeleton; neck from the neck joint; head from the map's head joint when the skeleton has
 ///   it (below). Everything else keeps its default.
-/// - **Head.** The map's head joint is the base of the skull (BVH `Head`, ASF `head`): about
-///   6 cm above the neck joint on Bandai Namco's skeletons, 17 cm on HDM05's. The head's centre is taken
+/// - **Head.** The map's head joint is the base of the skull (BVH `Head`, ASF `head`): about 6 cm
+///   above the neck joint on Bandai Namco's skeletons, 17 cm on HDM05's. The head's centre is taken
 ///   kHeadCentreBeyondJoint farther along the neck → head direction (the mean offset in T, its
 ///   lateral part dropped), scaled by upper_arm / kReferenceUpperArm clamped to [0.5, 2]: an
 ///   adult's skull centre about 8.5 cm above its base, the proportion the stereo benchmark's
-///   capsule head uses too (docs/stereo-benchmark.md; it scales by the first frame's arms, this
-///   by the mean, so the two agree closely, not exactly). Without the head joint, with it
-///   within 1 mm of the neck, or with a centre not above the neck, the default head is kept.
-///   Before 2026-12-24 the head kept the default 16 cm above the neck on every skeleton, 9 cm
-///   too low on HDM05's (docs/tracking.md).
+///   capsule head uses too (docs/stereo-benchmark.md; it scales by the first frame's arms, this by
+///   the mean, so the two agree closely, not exactly). Without the head joint, with it within 1 mm
+///   of the neck, or with a centre not above the neck, the default head is kept. Before 2026-12-24
+///   the head kept the default 16 cm above the neck on every skeleton, 9 cm too low on HDM05's
+///   (docs/tracking.md).
 ///
 /// The skeleton's shoulder joints move with its clavicles; the body's shoulders are fixed on the
 /// thorax. So even at the true pose the body's elbows and wrists sit up to a few centimetres from
