@@ -232,6 +232,7 @@ void register_evaluate(CLI::App& app, GlobalOptions& g) {
     if (st->json) {
       nlohmann::json doc = r.json;
       doc["margin_deg"] = options.margin / kDeg;
+      doc["margin_outward"] = options.margin_outward;
       doc["synthetic"] = st->synthetic;
       if (margin) doc["margin_selection"] = margin_json(*margin);
       if (!st->synthetic) doc["inputs"] = inputs;
@@ -239,7 +240,8 @@ void register_evaluate(CLI::App& app, GlobalOptions& g) {
       return;
     }
     if (margin) std::cout << margin_text(*margin);
-    std::cout << "generalisation margin " << fixed(options.margin / kDeg, 1) << "°" << (st->synthetic ? "; built-in synthetic subject" : "")
+    std::cout << "generalisation margin " << fixed(options.margin / kDeg, 1) << "°"
+              << (options.margin_outward < 1.0 ? ", outward fraction " + fixed(options.margin_outward, 2) : std::string()) << (st->synthetic ? "; built-in synthetic subject" : "")
               << "\n" << r.text;
   });
 }

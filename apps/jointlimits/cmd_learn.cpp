@@ -43,6 +43,7 @@ void register_learn(CLI::App& app, GlobalOptions& g) {
       j["model"] = st->output;
       j["inputs"] = inputs_json(inputs);
       j["margin_deg"] = options.margin * 180.0 / 3.14159265358979323846;
+      j["margin_outward"] = options.margin_outward;
       if (margin) j["margin_selection"] = margin_json(*margin);
       std::cout << j.dump(2) << "\n";
     } else if (!g.quiet) {

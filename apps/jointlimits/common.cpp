@@ -52,6 +52,8 @@ void LearnFlags::add_to(CLI::App& app) {
   app.add_option("--keyframe-gather", options.keyframes.gather,
                  "a keyframe learns from frames within this many keyframe widths of its centre (0.5: its own voxel)")->capture_default_str();
   app.add_option("--margin", margin, "generalisation margin in degrees, or auto (cross-validated, docs/hierarchy.md)")->capture_default_str();
+  app.add_option("--margin-outward", options.margin_outward, "fraction of the margin by which a perturbed copy may leave the recorded data "
+                 "(1: a ball around every pose; 0: fill the gaps only; docs/hierarchy.md)")->capture_default_str()->check(CLI::Range(0.0, 1.0));
   app.add_option("--target-acceptance", target_acceptance, "--margin auto: smallest margin whose cross-validated acceptance reaches this")->capture_default_str();
   app.add_option("--group-by", group_by, "--margin auto: regular expression whose first match in an input's path names its group "
                  "(e.g. 's[0-9]+' for UI-PRMD subjects); default: every input its own group");

@@ -5,8 +5,7 @@
 #include <numbers>
 #include <random>
 
-#include <nanoflann.hpp>
-
+#include "frame_tree.hpp"
 #include "jointlimits/core/error.hpp"
 #include "jointlimits/core/parallel.hpp"
 #include "jointlimits/core/random.hpp"
@@ -18,84 +17,7 @@ namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-using Frame = std::vector<std::optional<JointPose>>;
-
-// Nearest training frame in the product metric of the file comment: a k-d tree over feature
-// vectors (2·wxyz per 3-DOF joint, angles otherwise) holding every sign combination of the
-// 3-DOF joints.
-class FrameIndex {
- public:
-  explicit FrameIndex(const FrameSet& set) : dof_(set.dof) {
-    dims_ = 0;
-    int rotations = 0;
-    for (int d : dof_) {
-      dims_ += d == 3 ? 4 : d;
-      rotations += d == 3 ? 1 : 0;
-    }
-    if (rotations > 4) throw InvalidInputError("evaluation: frames with more than four 3-DOF joints are not supported");
-    const int signs = 1 << rotations;
-    cloud_.dims = dims_;
-    cloud_.data.reserve(set.frames.size() * static_cast<std::size_t>(signs * dims_));
-    for (const Frame& f : set.frames) {
-      const std::vector<double> base = features(f);
-      for (int s = 0; s < signs; ++s) {
-        std::vector<double> v = base;
-        int r = 0, o = 0;
-        for (int d : dof_) {
-          if (d == 3) {
-            if ((s >> r) & 1) for (int k = 0; k < 4; ++k) v[static_cast<std::size_t>(o + k)] = -v[static_cast<std::size_t>(o + k)];
-            ++r;
-          }
-          o += d == 3 ? 4 : d;
-        }
-        cloud_.data.insert(cloud_.data.end(), v.begin(), v.end());
-      }
-    }
-    tree_ = std::make_unique<Tree>(dims_, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(16));
-    tree_->buildIndex();
-  }
-
-  [[nodiscard]] double nearest(const Frame& f) const {
-    const std::vector<double> q = features(f);
-    std::size_t idx = 0;
-    double d2 = 0.0;
-    nanoflann::KNNResultSet<double> result(1);
-    result.init(&idx, &d2);
-    tree_->findNeighbors(result, q.data(), nanoflann::SearchParams(32));
-    return std::sqrt(std::max(0.0, d2));
-  }
-
- private:
-  struct Cloud {
-    int dims = 0;
-    std::vector<double> data;
-    [[nodiscard]] std::size_t kdtree_get_point_count() const { return data.size() / static_cast<std::size_t>(dims); }
-    [[nodiscard]] double kdtree_get_pt(std::size_t i, std::size_t d) const { return data[i * static_cast<std::size_t>(dims) + d]; }
-    template <class Box>
-    bool kdtree_get_bbox(Box&) const { return false; }
-  };
-  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, -1>;
-
-  [[nodiscard]] std::vector<double> features(const Frame& f) const {
-    std::vector<double> v;
-    v.reserve(static_cast<std::size_t>(dims_));
-    for (std::size_t j = 0; j < dof_.size(); ++j) {
-      const JointPose& p = *f[j];
-      if (dof_[j] == 3) {
-        const Eigen::Vector4d w = 2.0 * rotation::to_wxyz(rotation::canonicalize(p.rotation));
-        v.insert(v.end(), {w[0], w[1], w[2], w[3]});
-      } else {
-        for (int d = 0; d < dof_[j]; ++d) v.push_back(p.angles[d]);
-      }
-    }
-    return v;
-  }
-
-  std::vector<int> dof_;
-  int dims_ = 0;
-  Cloud cloud_;
-  std::unique_ptr<Tree> tree_;
-};
+using detail::Frame;
 
 Frame perturb(const Frame& f, const std::vector<int>& dof, double length, std::mt19937_64& rng) {
   int total = 0;
@@ -190,7 +112,7 @@ std::vector<ProbeSet> make_probes(const FrameSet& train, const EulerBoxLimits& b
     return train.frames[static_cast<std::size_t>(random::uniform01(rng) * static_cast<double>(train.frames.size())) %
                         train.frames.size()];
   };
-  const FrameIndex index(train);
+  const detail::FrameTree index(train.dof, train.frames);
   std::vector<ProbeSet> out;
   auto fill = [&](std::string name, std::size_t n, auto&& make) {
     ProbeSet p{std::move(name), {train.joints, train.dof, {}}, n};

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <numbers>
 #include <optional>
 
@@ -9,6 +10,7 @@
 #include "jointlimits/core/random.hpp"
 #include "jointlimits/limits/check.hpp"
 #include "jointlimits/rotation/quaternion.hpp"
+#include "frame_tree.hpp"
 #include "learn_limit.hpp"
 
 namespace jointlimits::limits {
@@ -34,6 +36,42 @@ JointPose perturb(const JointPose& p, double margin, std::mt19937_64& rng) {
     out.angles += r * Eigen::Vector2d(std::cos(phi), std::sin(phi));
   } else {
     out.angles[0] += random::uniform(rng, -margin, margin);
+  }
+  return out;
+}
+
+// The tangent of `to` at `from`: log(from⁻¹ ⊗ to) for 3 DOF (the right perturbation of
+// rotation::plus), the angle differences otherwise; appended to `out`.
+void append_tangent(const JointPose& from, const JointPose& to, std::vector<double>& out) {
+  if (from.dof == 3) {
+    const Eigen::Vector3d d = rotation::log(from.rotation.conjugate() * to.rotation);
+    out.insert(out.end(), {d[0], d[1], d[2]});
+  } else {
+    for (int k = 0; k < from.dof; ++k) out.push_back(to.angles[k] - from.angles[k]);
+  }
+}
+
+// The recorded frames whose mean tells the gap-filling margin which side of a copy the data lie.
+constexpr std::size_t kClosingNeighbours = 32;
+
+// The pose x ⊕ t for the tangent t (3 or dof values), the inverse of append_tangent.
+JointPose plus_tangent(const JointPose& x, const double* t) {
+  JointPose out = x;
+  if (x.dof == 3) {
+    out.rotation = rotation::plus(x.rotation, Eigen::Vector3d(t[0], t[1], t[2]));
+  } else {
+    for (int k = 0; k < x.dof; ++k) out.angles[k] += t[k];
+  }
+  return out;
+}
+
+// The pose a fraction t of the way from `from` to `to` (along the geodesic for 3 DOF).
+JointPose toward(const JointPose& from, const JointPose& to, double t) {
+  JointPose out = from;
+  if (from.dof == 3) {
+    out.rotation = rotation::plus(from.rotation, t * rotation::log(from.rotation.conjugate() * to.rotation));
+  } else {
+    out.angles = from.angles + t * (to.angles - from.angles);
   }
   return out;
 }
@@ -108,6 +146,9 @@ JointLimitModel learn_model(const std::vector<io::PoseTable>& tables, const Lear
   if (!std::isfinite(options.margin) || options.margin < 0.0 || options.margin > std::numbers::pi) {
     throw InvalidInputError("learn: generalisation margin must be in [0, π] radians");
   }
+  if (!(options.margin_outward >= 0.0 && options.margin_outward <= 1.0)) {
+    throw InvalidInputError("learn: the outward margin fraction must be in [0, 1]");
+  }
   if (options.margin_copies < 1 || options.margin_copies > 64) {
     throw InvalidInputError("learn: margin copies must be 1 ... 64");
   }
@@ -178,6 +219,93 @@ JointLimitModel learn_model(const std::vector<io::PoseTable>& tables, const Lear
     }
   }
 
+  // The outward margin (LearnOptions::margin_outward): a copy with no recorded frame ahead of
+  // it is drawn back towards its recorded pose. Decided per field, over that field's joints
+  // (the joint alone for its own limit, parent and child for a coupling), so each gets its
+  // own copies from the same draws.
+  const auto copies_for = [&](const std::vector<std::size_t>& js) {
+    std::vector<std::vector<std::optional<JointPose>>> out;
+    for (std::size_t j : js) out.push_back(expanded[j]);
+    if (copies == 0 || options.margin_outward >= 1.0) return out;
+    std::vector<int> dof;
+    for (std::size_t j : js) dof.push_back(joints[j].dof);
+    std::vector<std::size_t> frame_of;  // recorded frame of each indexed frame
+    std::vector<detail::Frame> recorded;
+    for (std::size_t f = 0; f < static_cast<std::size_t>(frames); ++f) {
+      detail::Frame fr;
+      for (std::size_t j : js) fr.push_back(joints[j].poses[f]);
+      if (std::all_of(fr.begin(), fr.end(), [](const auto& p) { return p.has_value(); })) {
+        recorded.push_back(std::move(fr));
+        frame_of.push_back(f);
+      }
+    }
+    const detail::FrameTree tree(dof, recorded);
+    std::vector<double> delta, t, mean, centre;
+    std::vector<std::size_t> neighbours;
+    detail::Frame copy(js.size()), ball(js.size());
+    for (std::size_t r = 0; r < recorded.size(); ++r) {
+      const std::size_t f = frame_of[r];
+      for (int c = 1; c <= copies; ++c) {
+        const std::size_t k = f * static_cast<std::size_t>(copies + 1) + static_cast<std::size_t>(c);
+        delta.clear();
+        for (std::size_t i = 0; i < js.size(); ++i) {
+          copy[i] = out[i][k];
+          append_tangent(*recorded[r][i], *copy[i], delta);
+        }
+        // Kept unless an empty ball shows the copy outside the closing: the ball of radius
+        // `margin` that touches the copy on the side away from the mean of its nearest recorded
+        // frames (the kClosingNeighbours nearest, those within `margin`). t_y is a frame's tangent at this frame's poses; feature
+        // distances never exceed rotation angles, so the tree's balls hold every candidate.
+        const auto tangent_of = [&](std::size_t y) {
+          t.clear();
+          for (std::size_t i = 0; i < js.size(); ++i) append_tangent(*recorded[r][i], *recorded[y][i], t);
+          return t;
+        };
+        mean.assign(delta.size(), 0.0);
+        std::size_t near = 0;
+        tree.nearest(copy, kClosingNeighbours, neighbours);
+        for (const std::size_t y : neighbours) {
+          const std::vector<double>& ty = tangent_of(y);
+          double d2 = 0.0;
+          for (std::size_t e = 0; e < ty.size(); ++e) d2 += (ty[e] - delta[e]) * (ty[e] - delta[e]);
+          if (d2 <= options.margin * options.margin) {
+            for (std::size_t e = 0; e < ty.size(); ++e) mean[e] += ty[e] - delta[e];
+            ++near;
+          }
+        }
+        bool ahead = false;
+        if (near > 0) {
+          double len = 0.0;
+          for (double& e : mean) {
+            e /= static_cast<double>(near);
+            len += e * e;
+          }
+          len = std::sqrt(len);
+          if (len < 1e-12) {
+            ahead = true;
+          } else {
+            centre.resize(delta.size());
+            for (std::size_t e = 0; e < delta.size(); ++e) centre[e] = delta[e] - options.margin * mean[e] / len;
+            std::size_t o = 0;
+            for (std::size_t i = 0; i < js.size(); ++i) {
+              ball[i] = plus_tangent(*recorded[r][i], centre.data() + o);
+              o += static_cast<std::size_t>(recorded[r][i]->dof);
+            }
+            ahead = tree.any_within(ball, options.margin, [&](std::size_t y) {
+              const std::vector<double>& ty = tangent_of(y);
+              double d2 = 0.0;
+              for (std::size_t e = 0; e < ty.size(); ++e) d2 += (ty[e] - centre[e]) * (ty[e] - centre[e]);
+              return d2 <= options.margin * options.margin;
+            });
+          }
+        }
+        if (ahead) continue;
+        for (std::size_t i = 0; i < js.size(); ++i) out[i][k] = toward(*recorded[r][i], *copy[i], options.margin_outward);
+      }
+    }
+    return out;
+  };
+
   // With perturbed copies, every recorded frame weighs copies + 1 samples: the voxel grid keeps
   // the resolution it would have without them (the density, its threshold and the noise floor
   // count copies, the samples per finest voxel are scaled alike).
@@ -193,7 +321,8 @@ JointLimitModel learn_model(const std::vector<io::PoseTable>& tables, const Lear
   for (std::size_t j = 0; j < joints.size(); ++j) {
     const Pending& p = joints[j];
     std::vector<JointPose> poses;
-    for (const auto& pose : expanded[j]) if (pose) poses.push_back(*pose);
+    const auto own = copies_for({j});
+    for (const auto& pose : own.front()) if (pose) poses.push_back(*pose);
     const auto recorded = static_cast<std::int64_t>(poses.size() / static_cast<std::size_t>(copies + 1));
     rep.joints.push_back({p.name, p.dof, recorded, p.missing});
     if (poses.empty()) throw InvalidInputError("learn: joint '" + p.name + "' has no known frame");
@@ -206,11 +335,12 @@ JointLimitModel learn_model(const std::vector<io::PoseTable>& tables, const Lear
   for (const auto& [parent, child] : options.couplings) {
     const auto pi = static_cast<std::size_t>(find(parent) - joints.data());
     const auto ci = static_cast<std::size_t>(find(child) - joints.data());
+    const auto pair = copies_for({pi, ci});
     std::vector<JointPose> parents, children;
-    for (std::size_t k = 0; k < expanded[pi].size(); ++k) {
-      if (expanded[pi][k] && expanded[ci][k]) {
-        parents.push_back(*expanded[pi][k]);
-        children.push_back(*expanded[ci][k]);
+    for (std::size_t k = 0; k < pair[0].size(); ++k) {
+      if (pair[0][k] && pair[1][k]) {
+        parents.push_back(*pair[0][k]);
+        children.push_back(*pair[1][k]);
       }
     }
     CouplingReport cr;
