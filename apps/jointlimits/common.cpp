@@ -4,6 +4,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdio>
@@ -52,8 +53,9 @@ void LearnFlags::add_to(CLI::App& app) {
   app.add_option("--keyframe-gather", options.keyframes.gather,
                  "a keyframe learns from frames within this many keyframe widths of its centre (0.5: its own voxel)")->capture_default_str();
   app.add_option("--margin", margin, "generalisation margin in degrees, or auto (cross-validated, docs/hierarchy.md)")->capture_default_str();
-  app.add_option("--margin-outward", options.margin_outward, "fraction of the margin by which a perturbed copy may leave the recorded data "
-                 "(1: a ball around every pose; 0: fill the gaps only; docs/hierarchy.md)")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  app.add_option("--margin-outward", margin_outward, "fraction of the margin by which a perturbed copy may leave the recorded data "
+                 "(1: a ball around every pose; 0: fill the gaps only), or auto with --margin auto (docs/hierarchy.md)")->capture_default_str();
+  app.add_option("--outward-candidates", outward_candidates, "--margin-outward auto: candidate fractions")->delimiter(',')->capture_default_str();
   app.add_option("--target-acceptance", target_acceptance, "--margin auto: smallest margin whose cross-validated acceptance reaches this")->capture_default_str();
   app.add_option("--group-by", group_by, "--margin auto: regular expression whose first match in an input's path names its group "
                  "(e.g. 's[0-9]+' for UI-PRMD subjects); default: every input its own group");
@@ -120,24 +122,31 @@ std::optional<limits::MarginChoice> LearnFlags::apply_margin(limits::LearnOption
   }
   std::vector<double> candidates;
   for (double d : margin_candidates_deg) candidates.push_back(d * kDeg);
-  limits::MarginChoice c = limits::choose_margin(tables, groups, o, candidates, target_acceptance);
+  limits::MarginChoice c = margin_outward == "auto"
+                               ? limits::choose_margin_and_outward(tables, groups, o, candidates, outward_candidates, target_acceptance)
+                               : limits::choose_margin(tables, groups, o, candidates, target_acceptance);
   o.margin = c.margin;
+  o.margin_outward = c.outward;
   return c;
 }
 
 nlohmann::json margin_json(const limits::MarginChoice& c) {
   nlohmann::json curve = nlohmann::json::array();
-  for (const auto& m : c.curve) curve.push_back({{"margin_deg", m.margin / kDeg}, {"cv_accepted", m.cv_accepted}, {"cv_frames", m.cv_frames}});
-  return {{"margin_deg", c.margin / kDeg}, {"target_acceptance", c.target}, {"groups", c.groups}, {"curve", curve}};
+  for (const auto& m : c.curve) {
+    curve.push_back({{"margin_deg", m.margin / kDeg}, {"margin_outward", m.outward}, {"cv_accepted", m.cv_accepted}, {"cv_frames", m.cv_frames}});
+  }
+  return {{"margin_deg", c.margin / kDeg}, {"margin_outward", c.outward}, {"target_acceptance", c.target}, {"groups", c.groups}, {"curve", curve}};
 }
 
 std::string margin_text(const limits::MarginChoice& c) {
   std::ostringstream s;
   s << "generalisation margin by leave-one-group-out cross-validation over " << c.groups << " groups (target "
     << fmt("%.3f", c.target) << "):\n";
+  const bool outward = std::any_of(c.curve.begin(), c.curve.end(), [](const auto& m) { return m.outward < 1.0; });
   for (const auto& m : c.curve) {
-    s << "  margin " << fmt("%5.1f", m.margin / kDeg) << "°: held-out acceptance " << fmt("%.4f", m.cv_accepted) << " of "
-      << m.cv_frames << " frames" << (m.margin == c.margin ? "  <- chosen" : "") << "\n";
+    s << "  margin " << fmt("%5.1f", m.margin / kDeg) << "°" << (outward ? ", outward " + fmt("%.2f", m.outward) : std::string())
+      << ": held-out acceptance " << fmt("%.4f", m.cv_accepted) << " of " << m.cv_frames << " frames"
+      << (m.margin == c.margin && m.outward == c.outward ? "  <- chosen" : "") << "\n";
   }
   return s.str();
 }
@@ -168,6 +177,21 @@ limits::LearnOptions LearnFlags::resolve() const {
     o.voxel.absolute_density = rho;
   }
   o.interval_margin = interval_margin_deg * kDeg;
+  if (margin_outward == "auto") {
+    if (margin != "auto") throw InvalidInputError("--margin-outward auto needs --margin auto");
+  } else {
+    std::size_t used = 0;
+    double f = 0.0;
+    try {
+      f = std::stod(margin_outward, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != margin_outward.size() || !(f >= 0.0 && f <= 1.0)) {
+      throw InvalidInputError("--margin-outward '" + margin_outward + "': expected a fraction in [0, 1] or auto");
+    }
+    o.margin_outward = f;
+  }
   return o;
 }
 

@@ -33,6 +33,8 @@ struct LearnFlags {
   double target_acceptance = 0.95;
   std::string group_by;
   std::vector<double> margin_candidates_deg{0, 2.5, 5, 7.5, 10, 15, 20};
+  std::string margin_outward = "1";  // a fraction in [0, 1] or "auto"
+  std::vector<double> outward_candidates{0, 0.25, 0.5, 1};
   void add_to(CLI::App& app);
   /// Turns the parsed flags into library options. @throws InvalidInputError.
   limits::LearnOptions resolve() const;

@@ -277,10 +277,12 @@ MarginChoice choose_margin(const std::vector<io::PoseTable>& tables, const std::
   c.target = target;
   c.groups = names.size();
   c.margin = sorted.back();
+  c.outward = options.margin_outward;
   bool chosen = false;
   for (std::size_t m = 0; m < sorted.size(); ++m) {
     MarginCandidate mc;
     mc.margin = sorted[m];
+    mc.outward = options.margin_outward;
     std::size_t a = 0;
     for (std::size_t g = 0; g < names.size(); ++g) {
       a += accepted[m * names.size() + g];
@@ -294,6 +296,30 @@ MarginChoice choose_margin(const std::vector<io::PoseTable>& tables, const std::
     c.curve.push_back(mc);
   }
   return c;
+}
+
+MarginChoice choose_margin_and_outward(const std::vector<io::PoseTable>& tables, const std::vector<std::string>& groups,
+                                       const LearnOptions& options, const std::vector<double>& margins,
+                                       const std::vector<double>& outwards, double target) {
+  if (outwards.empty()) throw InvalidInputError("margin selection: no candidate outward fraction");
+  for (double f : outwards) {
+    if (!(f >= 0.0 && f <= 1.0)) throw InvalidInputError("margin selection: outward fractions must be in [0, 1]");
+  }
+  std::vector<double> sorted = outwards;
+  std::sort(sorted.begin(), sorted.end());
+  MarginChoice best;
+  std::vector<MarginCandidate> curve;
+  for (double f : sorted) {
+    LearnOptions lo = options;
+    lo.margin_outward = f;
+    best = choose_margin(tables, groups, lo, margins, target);
+    curve.insert(curve.end(), best.curve.begin(), best.curve.end());
+    const bool reached = std::any_of(best.curve.begin(), best.curve.end(),
+                                     [&](const MarginCandidate& m) { return m.cv_accepted >= target; });
+    if (reached) break;
+  }
+  best.curve = std::move(curve);
+  return best;
 }
 
 }  // namespace jointlimits::limits

@@ -1,16 +1,18 @@
 #pragma once
 // A k-d tree over whole frames (one pose per joint), shared by the evaluation's probes (the
-// nearest training frame) and the learner's gap-filling margin (the recorded frames ahead of a
+// nearest training frame) and the learner's outward margin (the recorded frames near a
 // perturbed copy). Internal to the library: not installed.
 //
 // Features: 2·(w, x, y, z) of the canonical rotation of every 3-DOF joint, stored in every sign
 // combination (so distances respect q ≡ −q; for small angles the feature distance of one joint
 // is its rotation angle, and it never exceeds it), the angles of 1- and 2-DOF joints.
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <memory>
 #include <optional>
+#include <utility>
 #include <vector>
 
 #include <nanoflann.hpp>
@@ -33,7 +35,7 @@ class FrameTree {
       dims_ += d == 3 ? 4 : d;
       rotations += d == 3 ? 1 : 0;
     }
-    if (rotations > 4) throw InvalidInputError("frames with more than four 3-DOF joints are not supported");
+    if (rotations > 4) throw InvalidInputError("frame index: frames with more than four 3-DOF joints are not supported");
     const int signs = 1 << rotations;
     cloud_.dims = dims_;
     cloud_.data.reserve(frames.size() * static_cast<std::size_t>(signs * dims_));
@@ -51,9 +53,11 @@ class FrameTree {
         cloud_.frame.push_back(i);
       }
     }
-    tree_ = std::make_unique<Tree>(dims_, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(16));
-    tree_->buildIndex();
+    tree_ = std::make_unique<Tree>(dims_, cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(16));  // builds the index
   }
+  // The tree refers to cloud_: neither copied nor moved.
+  FrameTree(const FrameTree&) = delete;
+  FrameTree& operator=(const FrameTree&) = delete;
 
   /// Feature distance from f to the nearest indexed frame.
   [[nodiscard]] double nearest(const Frame& f) const {

@@ -51,7 +51,8 @@ void append_tangent(const JointPose& from, const JointPose& to, std::vector<doub
   }
 }
 
-// The recorded frames whose mean tells the gap-filling margin which side of a copy the data lie.
+// How many of a copy's nearest recorded frames the outward margin averages to find which side
+// of the copy the data lie on.
 constexpr std::size_t kClosingNeighbours = 32;
 
 // The pose x ⊕ t for the tangent t (3 or dof values), the inverse of append_tangent.
@@ -219,17 +220,19 @@ JointLimitModel learn_model(const std::vector<io::PoseTable>& tables, const Lear
     }
   }
 
-  // The outward margin (LearnOptions::margin_outward): a copy with no recorded frame ahead of
-  // it is drawn back towards its recorded pose. Decided per field, over that field's joints
-  // (the joint alone for its own limit, parent and child for a coupling), so each gets its
-  // own copies from the same draws.
-  const auto copies_for = [&](const std::vector<std::size_t>& js) {
+  // The outward margin (LearnOptions::margin_outward): a copy that the one-ball test finds
+  // outside the recorded data's closing is drawn back towards its recorded pose. Decided per
+  // field, over that field's joints (the joint alone for its own limit, parent and child for a
+  // coupling), so each field gets its own copies from the same draws. Returns the copies of the
+  // joints js, or nothing when every copy is kept (then `expanded` serves as it is).
+  const bool outward = copies > 0 && options.margin_outward < 1.0;
+  const auto drawn_back = [&](const std::vector<std::size_t>& js) {
     std::vector<std::vector<std::optional<JointPose>>> out;
+    if (!outward) return out;
     for (std::size_t j : js) out.push_back(expanded[j]);
-    if (copies == 0 || options.margin_outward >= 1.0) return out;
     std::vector<int> dof;
     for (std::size_t j : js) dof.push_back(joints[j].dof);
-    std::vector<std::size_t> frame_of;  // recorded frame of each indexed frame
+    std::vector<std::size_t> frame_of;  // the recorded frame of each indexed frame
     std::vector<detail::Frame> recorded;
     for (std::size_t f = 0; f < static_cast<std::size_t>(frames); ++f) {
       detail::Frame fr;
@@ -240,10 +243,22 @@ JointLimitModel learn_model(const std::vector<io::PoseTable>& tables, const Lear
       }
     }
     const detail::FrameTree tree(dof, recorded);
+    const double m2 = options.margin * options.margin;
     std::vector<double> delta, t, mean, centre;
     std::vector<std::size_t> neighbours;
     detail::Frame copy(js.size()), ball(js.size());
     for (std::size_t r = 0; r < recorded.size(); ++r) {
+      // The tangent t_y of recorded frame y at this frame's poses.
+      const auto tangent_of = [&](std::size_t y) -> const std::vector<double>& {
+        t.clear();
+        for (std::size_t i = 0; i < js.size(); ++i) append_tangent(*recorded[r][i], *recorded[y][i], t);
+        return t;
+      };
+      const auto dist2 = [](const std::vector<double>& a, const std::vector<double>& b) {
+        double d = 0.0;
+        for (std::size_t e = 0; e < a.size(); ++e) d += (a[e] - b[e]) * (a[e] - b[e]);
+        return d;
+      };
       const std::size_t f = frame_of[r];
       for (int c = 1; c <= copies; ++c) {
         const std::size_t k = f * static_cast<std::size_t>(copies + 1) + static_cast<std::size_t>(c);
@@ -252,28 +267,21 @@ JointLimitModel learn_model(const std::vector<io::PoseTable>& tables, const Lear
           copy[i] = out[i][k];
           append_tangent(*recorded[r][i], *copy[i], delta);
         }
-        // Kept unless an empty ball shows the copy outside the closing: the ball of radius
-        // `margin` that touches the copy on the side away from the mean of its nearest recorded
-        // frames (the kClosingNeighbours nearest, those within `margin`). t_y is a frame's tangent at this frame's poses; feature
-        // distances never exceed rotation angles, so the tree's balls hold every candidate.
-        const auto tangent_of = [&](std::size_t y) {
-          t.clear();
-          for (std::size_t i = 0; i < js.size(); ++i) append_tangent(*recorded[r][i], *recorded[y][i], t);
-          return t;
-        };
+        // The copy δ is inside unless a ball of radius `margin` touching it holds no recorded
+        // frame: the ball on the side away from the mean of its nearest recorded frames (of the
+        // kClosingNeighbours nearest, those within `margin`), or any ball when none is that
+        // near. Feature distances never exceed rotation angles, so the tree's balls hold every
+        // candidate.
         mean.assign(delta.size(), 0.0);
         std::size_t near = 0;
         tree.nearest(copy, kClosingNeighbours, neighbours);
         for (const std::size_t y : neighbours) {
           const std::vector<double>& ty = tangent_of(y);
-          double d2 = 0.0;
-          for (std::size_t e = 0; e < ty.size(); ++e) d2 += (ty[e] - delta[e]) * (ty[e] - delta[e]);
-          if (d2 <= options.margin * options.margin) {
-            for (std::size_t e = 0; e < ty.size(); ++e) mean[e] += ty[e] - delta[e];
-            ++near;
-          }
+          if (dist2(ty, delta) > m2) continue;
+          for (std::size_t e = 0; e < ty.size(); ++e) mean[e] += ty[e] - delta[e];
+          ++near;
         }
-        bool ahead = false;
+        bool inside = false;
         if (near > 0) {
           double len = 0.0;
           for (double& e : mean) {
@@ -281,9 +289,8 @@ JointLimitModel learn_model(const std::vector<io::PoseTable>& tables, const Lear
             len += e * e;
           }
           len = std::sqrt(len);
-          if (len < 1e-12) {
-            ahead = true;
-          } else {
+          inside = len < 1e-12;  // the copy is the mean itself
+          if (!inside) {
             centre.resize(delta.size());
             for (std::size_t e = 0; e < delta.size(); ++e) centre[e] = delta[e] - options.margin * mean[e] / len;
             std::size_t o = 0;
@@ -291,15 +298,10 @@ JointLimitModel learn_model(const std::vector<io::PoseTable>& tables, const Lear
               ball[i] = plus_tangent(*recorded[r][i], centre.data() + o);
               o += static_cast<std::size_t>(recorded[r][i]->dof);
             }
-            ahead = tree.any_within(ball, options.margin, [&](std::size_t y) {
-              const std::vector<double>& ty = tangent_of(y);
-              double d2 = 0.0;
-              for (std::size_t e = 0; e < ty.size(); ++e) d2 += (ty[e] - centre[e]) * (ty[e] - centre[e]);
-              return d2 <= options.margin * options.margin;
-            });
+            inside = tree.any_within(ball, options.margin, [&](std::size_t y) { return dist2(tangent_of(y), centre) <= m2; });
           }
         }
-        if (ahead) continue;
+        if (inside) continue;
         for (std::size_t i = 0; i < js.size(); ++i) out[i][k] = toward(*recorded[r][i], *copy[i], options.margin_outward);
       }
     }
@@ -321,8 +323,8 @@ JointLimitModel learn_model(const std::vector<io::PoseTable>& tables, const Lear
   for (std::size_t j = 0; j < joints.size(); ++j) {
     const Pending& p = joints[j];
     std::vector<JointPose> poses;
-    const auto own = copies_for({j});
-    for (const auto& pose : own.front()) if (pose) poses.push_back(*pose);
+    const auto own = drawn_back({j});
+    for (const auto& pose : own.empty() ? expanded[j] : own.front()) if (pose) poses.push_back(*pose);
     const auto recorded = static_cast<std::int64_t>(poses.size() / static_cast<std::size_t>(copies + 1));
     rep.joints.push_back({p.name, p.dof, recorded, p.missing});
     if (poses.empty()) throw InvalidInputError("learn: joint '" + p.name + "' has no known frame");
@@ -335,12 +337,14 @@ JointLimitModel learn_model(const std::vector<io::PoseTable>& tables, const Lear
   for (const auto& [parent, child] : options.couplings) {
     const auto pi = static_cast<std::size_t>(find(parent) - joints.data());
     const auto ci = static_cast<std::size_t>(find(child) - joints.data());
-    const auto pair = copies_for({pi, ci});
+    const auto drawn = drawn_back({pi, ci});
+    const auto& ps = drawn.empty() ? expanded[pi] : drawn[0];
+    const auto& cs = drawn.empty() ? expanded[ci] : drawn[1];
     std::vector<JointPose> parents, children;
-    for (std::size_t k = 0; k < pair[0].size(); ++k) {
-      if (pair[0][k] && pair[1][k]) {
-        parents.push_back(*pair[0][k]);
-        children.push_back(*pair[1][k]);
+    for (std::size_t k = 0; k < ps.size(); ++k) {
+      if (ps[k] && cs[k]) {
+        parents.push_back(*ps[k]);
+        children.push_back(*cs[k]);
       }
     }
     CouplingReport cr;

@@ -565,7 +565,9 @@ TEST_F(CliTest, LearnCouplesShoulderAndElbowByDefaultAndOnRequest) {
 
   for (const std::vector<std::string>& bad : std::vector<std::vector<std::string>>{
            {"--couple", "shoulder"}, {"--couple", "hip:elbow"}, {"--couple", "shoulder:elbow", "--no-couple"},
-           {"--margin", "-3"}, {"--margin", "lots"}, {"--margin", "auto", "--group-by", "("}}) {
+           {"--margin", "-3"}, {"--margin", "lots"}, {"--margin", "auto", "--group-by", "("},
+           {"--margin", "10", "--margin-outward", "1.5"}, {"--margin", "10", "--margin-outward", "nan"},
+           {"--margin", "10", "--margin-outward", "auto"}}) {
     std::vector<std::string> args{"learn", train, "-o", path("bad.json")};
     args.insert(args.end(), bad.begin(), bad.end());
     const Result r = run(args);
@@ -649,6 +651,14 @@ TEST_F(CliTest, LearnMarginAutoCrossValidatesOverGroups) {
   EXPECT_EQ(s["curve"][0]["cv_frames"].get<std::int64_t>(), 12000);
   EXPECT_LE(s["curve"][0]["cv_accepted"].get<double>(), s["curve"][1]["cv_accepted"].get<double>() + 0.002);
   EXPECT_EQ(j["margin_deg"].get<double>(), 0.0) << "0° already reaches 0.5 on the same subject";
+  EXPECT_EQ(j["margin_outward"].get<double>(), 1.0);
+  // The outward fraction too: the smallest candidate already reaches the target.
+  const json o = parse_object(ok({"learn", a, b, "-o", model, "--margin", "auto", "--margin-candidates", "0,3",
+                                  "--target-acceptance", "0.5", "--group-by", "subject_[ab]", "--margin-outward", "auto",
+                                  "--outward-candidates", "1,0", "--json"}));
+  EXPECT_EQ(o["margin_outward"].get<double>(), 0.0) << o.dump();
+  ASSERT_EQ(o["margin_selection"]["curve"].size(), 2u);
+  EXPECT_EQ(o["margin_selection"]["curve"][1]["margin_outward"].get<double>(), 0.0);
   // One group only: cross-validation is impossible.
   const Result r = run({"learn", a, "-o", path("one.json"), "--margin", "auto"});
   EXPECT_NE(r.code, 0) << describe(r);

@@ -605,6 +605,38 @@ TEST(EvaluateMargin, CrossValidatedCurveAndChoice) {
   EXPECT_GT(d.margin, 0.0);
 }
 
+TEST(EvaluateMargin, OutwardFractionIsTheSmallestThatReachesTheTarget) {
+  const auto& tables = margin_tables();
+  const std::vector<std::string> groups{"a", "b", "c"};
+  const std::vector<double> margins{0.0, 3.0 * kDeg};
+  using jl::limits::choose_margin_and_outward;
+  // Unreachable: every fraction is tried, in increasing order, and the largest is kept with
+  // its largest margin.
+  const auto none = choose_margin_and_outward(tables, groups, {}, margins, {1.0, 0.0}, 1.0);
+  ASSERT_EQ(none.curve.size(), 4u);
+  EXPECT_DOUBLE_EQ(none.curve[0].outward, 0.0);
+  EXPECT_DOUBLE_EQ(none.curve[1].outward, 0.0);
+  EXPECT_DOUBLE_EQ(none.curve[2].outward, 1.0);
+  EXPECT_DOUBLE_EQ(none.outward, 1.0);
+  EXPECT_DOUBLE_EQ(none.margin, 3.0 * kDeg);
+  // The ball grows the set beyond the data and the closing does not: at 3° the ball accepts
+  // more of the held-out tables.
+  EXPECT_GT(none.curve[3].cv_accepted, none.curve[1].cv_accepted);
+  // Without a margin the fraction changes nothing.
+  EXPECT_DOUBLE_EQ(none.curve[0].cv_accepted, none.curve[2].cv_accepted);
+  // A target the closing reaches at 3°: fraction 0 is chosen and 1 is not tried.
+  const double target = none.curve[1].cv_accepted;
+  ASSERT_GT(target, none.curve[0].cv_accepted);
+  const auto some = choose_margin_and_outward(tables, groups, {}, margins, {1.0, 0.0}, target);
+  ASSERT_EQ(some.curve.size(), 2u);
+  EXPECT_DOUBLE_EQ(some.outward, 0.0);
+  EXPECT_DOUBLE_EQ(some.margin, 3.0 * kDeg);
+  for (const double bad : {-0.5, 1.5, std::numeric_limits<double>::quiet_NaN()}) {
+    EXPECT_THROW((void)choose_margin_and_outward(tables, groups, {}, margins, {0.0, bad}, 0.9), jl::InvalidInputError);
+  }
+  EXPECT_THROW((void)choose_margin_and_outward(tables, groups, {}, margins, {}, 0.9), jl::InvalidInputError);
+}
+
 TEST(EvaluateMargin, InvalidArgumentsAreErrors) {
   const jl::synthetic::SyntheticArm arm;
   const std::vector<jl::io::PoseTable> tables{arm.sweep(200, 31), arm.sweep(200, 32), arm.sweep(200, 33)};

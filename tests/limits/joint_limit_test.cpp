@@ -224,7 +224,8 @@ TEST(Learn, RejectsInconsistentInputs) {
 // The outward margin (LearnOptions::margin_outward). A recorded trajectory: angles along a line
 // (within ±0.5° of it), with a 10° stretch missing, learned with a 12° margin. A ball about
 // every pose (1) fills the missing stretch and grows the set 6° across the line and beyond its
-// ends; copies kept only with recorded data ahead of them (0) fill the stretch and do neither.
+// ends; copies drawn back when they fall outside the data's closing (0) fill the stretch and do
+// neither.
 TEST(Learn, OutwardMarginFillsGapsWithoutGrowingAwayFromTheData) {
   std::mt19937_64 rng(11);
   const Eigen::Index n = 8000;
@@ -245,21 +246,21 @@ TEST(Learn, OutwardMarginFillsGapsWithoutGrowingAwayFromTheData) {
   o.margin = 12.0 * kDeg;
   const jl::limits::JointLimitModel ball = jl::limits::learn_model({t}, o);
   o.margin_outward = 0.0;
-  const jl::limits::JointLimitModel ahead = jl::limits::learn_model({t}, o);
+  const jl::limits::JointLimitModel closing = jl::limits::learn_model({t}, o);
   o.margin = 0.0;
   const jl::limits::JointLimitModel none = jl::limits::learn_model({t}, o);
-  for (const auto* m : {&ball, &ahead, &none}) {
+  for (const auto* m : {&ball, &closing, &none}) {
     EXPECT_TRUE(valid(*m, 10.0, 10.0));
     EXPECT_TRUE(valid(*m, 40.0, 10.0));
   }
   // The missing stretch: filled by either margin, not without one.
   EXPECT_TRUE(valid(ball, 25.0, 10.0));
-  EXPECT_TRUE(valid(ahead, 25.0, 10.0));
+  EXPECT_TRUE(valid(closing, 25.0, 10.0));
   EXPECT_FALSE(valid(none, 25.0, 10.0));
   // 6° across the line and beyond its ends: only the ball reaches there.
   for (const auto& [a, b] : std::vector<std::pair<double, double>>{{10.0, 16.0}, {40.0, 4.0}, {-6.0, 10.0}, {56.0, 10.0}}) {
     EXPECT_TRUE(valid(ball, a, b)) << a << ", " << b;
-    EXPECT_FALSE(valid(ahead, a, b)) << a << ", " << b;
+    EXPECT_FALSE(valid(closing, a, b)) << a << ", " << b;
   }
   for (const double bad : {-0.1, 1.5, std::nan("")}) {
     o.margin = 12.0 * kDeg;

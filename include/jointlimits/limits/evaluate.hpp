@@ -120,12 +120,14 @@ struct LimitsScore {
 /// One point of the generalisation curve.
 struct MarginCandidate {
   double margin = 0.0;              ///< radians
+  double outward = 1.0;             ///< LearnOptions::margin_outward
   double cv_accepted = 0.0;         ///< held-out acceptance pooled over the folds
   std::size_t cv_frames = 0;
 };
 
 struct MarginChoice {
   double margin = 0.0;  ///< chosen, radians
+  double outward = 1.0;  ///< chosen LearnOptions::margin_outward
   double target = 0.0;
   std::vector<MarginCandidate> curve;
   std::size_t groups = 0;
@@ -139,5 +141,17 @@ struct MarginChoice {
 [[nodiscard]] MarginChoice choose_margin(const std::vector<io::PoseTable>& tables, const std::vector<std::string>& groups,
                                          const LearnOptions& options, const std::vector<double>& candidates,
                                          double target);
+
+/// The margin and the outward fraction (LearnOptions::margin_outward) together, "generalise as
+/// far as the held-out groups need, outwards as little as possible": choose_margin for every
+/// fraction in increasing order; the first fraction for which some margin reaches `target` is
+/// chosen, with the smallest such margin. When none does, the largest fraction, with its
+/// choice (its largest margin). The curve holds every (fraction, margin) cross-validated, in
+/// that order; fractions beyond the chosen one are not tried.
+/// @throws InvalidInputError as choose_margin, or on no fraction or one outside [0, 1].
+[[nodiscard]] MarginChoice choose_margin_and_outward(const std::vector<io::PoseTable>& tables,
+                                                     const std::vector<std::string>& groups, const LearnOptions& options,
+                                                     const std::vector<double>& margins,
+                                                     const std::vector<double>& outwards, double target);
 
 }  // namespace jointlimits::limits

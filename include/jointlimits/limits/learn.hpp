@@ -35,14 +35,18 @@ struct LearnOptions {
   double margin = 0.0;
   int margin_copies = 8;
   /// How far a copy may leave the recorded data, as a fraction of its perturbation
-  /// (docs/hierarchy.md, "The outward margin"). A copy q' = q ⊕ δ of frame q is kept as drawn
-  /// unless it lies outside the data's closing: no recorded frame within `margin` of it, or an
-  /// empty ball of radius `margin` touching it on the side away from the mean of its nearest
-  /// recorded frames. Such a copy becomes q ⊕ margin_outward·δ. The test runs over the joints
-  /// of each field (the joint alone for its own limit, parent and child for a coupling).
-  /// 1 keeps every copy (a ball about every pose, the default); 0 fills the gaps between
-  /// recorded poses without growing the set beyond them (a discrete morphological closing).
-  /// Counts and densities are unchanged either way. Must be in [0, 1].
+  /// (docs/hierarchy.md, "The outward margin"). A copy q' = q ⊕ δ of frame q is drawn back to
+  /// q ⊕ margin_outward·δ when one ball test finds it outside the data's closing: no recorded
+  /// frame within `margin` of it, or none in the ball of radius `margin` that touches it on the
+  /// side away from the mean of its nearest recorded frames. Otherwise it is kept as drawn. The
+  /// test runs in the tangent space at q, over the joints of each field together (the joint
+  /// alone for its own limit, parent and child for a coupling), with radius `margin` for all of
+  /// them together. 1 keeps every copy (a ball about every pose, the default). 0 fills the gaps
+  /// between recorded poses and does not grow the set beyond a convex boundary or away from an
+  /// isolated trajectory: an approximate morphological closing, since only one ball is tried.
+  /// The number of samples is unchanged, so the voxels' density thresholds are too. Meant for
+  /// margins up to about 45°: the test ball reaches 3 margins from q, and tangents wrap at π.
+  /// Must be in [0, 1].
   double margin_outward = 1.0;
   std::uint64_t margin_seed = 1;
 };
