@@ -179,6 +179,10 @@ limits::LearnOptions LearnFlags::resolve() const {
   o.interval_margin = interval_margin_deg * kDeg;
   if (margin_outward == "auto") {
     if (margin != "auto") throw InvalidInputError("--margin-outward auto needs --margin auto");
+    if (outward_candidates.empty()) throw InvalidInputError("--outward-candidates: no fraction given");
+    for (double f : outward_candidates) {
+      if (!(f >= 0.0 && f <= 1.0)) throw InvalidInputError("--outward-candidates: " + fmt("%g", f) + " is not a fraction in [0, 1]");
+    }
   } else {
     std::size_t used = 0;
     double f = 0.0;

@@ -307,6 +307,7 @@ MarginChoice choose_margin_and_outward(const std::vector<io::PoseTable>& tables,
   }
   std::vector<double> sorted = outwards;
   std::sort(sorted.begin(), sorted.end());
+  sorted.erase(std::unique(sorted.begin(), sorted.end()), sorted.end());
   MarginChoice best;
   std::vector<MarginCandidate> curve;
   for (double f : sorted) {

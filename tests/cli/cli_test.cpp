@@ -567,7 +567,8 @@ TEST_F(CliTest, LearnCouplesShoulderAndElbowByDefaultAndOnRequest) {
            {"--couple", "shoulder"}, {"--couple", "hip:elbow"}, {"--couple", "shoulder:elbow", "--no-couple"},
            {"--margin", "-3"}, {"--margin", "lots"}, {"--margin", "auto", "--group-by", "("},
            {"--margin", "10", "--margin-outward", "1.5"}, {"--margin", "10", "--margin-outward", "nan"},
-           {"--margin", "10", "--margin-outward", "auto"}}) {
+           {"--margin", "10", "--margin-outward", "auto"},
+           {"--margin", "auto", "--margin-outward", "auto", "--outward-candidates", "0,2"}}) {
     std::vector<std::string> args{"learn", train, "-o", path("bad.json")};
     args.insert(args.end(), bad.begin(), bad.end());
     const Result r = run(args);

@@ -610,10 +610,11 @@ TEST(EvaluateMargin, OutwardFractionIsTheSmallestThatReachesTheTarget) {
   const std::vector<std::string> groups{"a", "b", "c"};
   const std::vector<double> margins{0.0, 3.0 * kDeg};
   using jl::limits::choose_margin_and_outward;
-  // Unreachable: every fraction is tried, in increasing order, and the largest is kept with
-  // its largest margin.
-  const auto none = choose_margin_and_outward(tables, groups, {}, margins, {1.0, 0.0}, 1.0);
+  // Unreachable: every fraction is tried once, in increasing order, and the largest is kept
+  // with its largest margin.
+  const auto none = choose_margin_and_outward(tables, groups, {}, margins, {1.0, 0.0, 1.0}, 1.0);
   ASSERT_EQ(none.curve.size(), 4u);
+  for (const auto& m : none.curve) EXPECT_LT(m.cv_accepted, 1.0);
   EXPECT_DOUBLE_EQ(none.curve[0].outward, 0.0);
   EXPECT_DOUBLE_EQ(none.curve[1].outward, 0.0);
   EXPECT_DOUBLE_EQ(none.curve[2].outward, 1.0);
@@ -624,10 +625,10 @@ TEST(EvaluateMargin, OutwardFractionIsTheSmallestThatReachesTheTarget) {
   EXPECT_GT(none.curve[3].cv_accepted, none.curve[1].cv_accepted);
   // Without a margin the fraction changes nothing.
   EXPECT_DOUBLE_EQ(none.curve[0].cv_accepted, none.curve[2].cv_accepted);
-  // A target the closing reaches at 3°: fraction 0 is chosen and 1 is not tried.
+  // A target the closing reaches at 3°: fraction 0 is chosen and the others are not tried.
   const double target = none.curve[1].cv_accepted;
   ASSERT_GT(target, none.curve[0].cv_accepted);
-  const auto some = choose_margin_and_outward(tables, groups, {}, margins, {1.0, 0.0}, target);
+  const auto some = choose_margin_and_outward(tables, groups, {}, margins, {0.5, 1.0, 0.0}, target);
   ASSERT_EQ(some.curve.size(), 2u);
   EXPECT_DOUBLE_EQ(some.outward, 0.0);
   EXPECT_DOUBLE_EQ(some.margin, 3.0 * kDeg);

@@ -146,8 +146,9 @@ struct MarginChoice {
 /// far as the held-out groups need, outwards as little as possible": choose_margin for every
 /// fraction in increasing order; the first fraction for which some margin reaches `target` is
 /// chosen, with the smallest such margin. When none does, the largest fraction, with its
-/// choice (its largest margin). The curve holds every (fraction, margin) cross-validated, in
-/// that order; fractions beyond the chosen one are not tried.
+/// choice (its largest margin). Repeated fractions count once. The curve holds every
+/// (fraction, margin) cross-validated, in that order; fractions beyond the chosen one are not
+/// tried.
 /// @throws InvalidInputError as choose_margin, or on no fraction or one outside [0, 1].
 [[nodiscard]] MarginChoice choose_margin_and_outward(const std::vector<io::PoseTable>& tables,
                                                      const std::vector<std::string>& groups, const LearnOptions& options,
