@@ -240,8 +240,7 @@ void register_evaluate(CLI::App& app, GlobalOptions& g) {
       return;
     }
     if (margin) std::cout << margin_text(*margin);
-    std::cout << "generalisation margin " << fixed(options.margin / kDeg, 1) << "°"
-              << (options.margin > 0.0 && options.margin_outward < 1.0 ? ", outward fraction " + fixed(options.margin_outward, 2) : std::string()) << (st->synthetic ? "; built-in synthetic subject" : "")
+    std::cout << margin_setting_text(options) << (st->synthetic ? "; built-in synthetic subject" : "")
               << "\n" << r.text;
   });
 }

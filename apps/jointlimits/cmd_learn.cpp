@@ -47,8 +47,9 @@ void register_learn(CLI::App& app, GlobalOptions& g) {
       if (margin) j["margin_selection"] = margin_json(*margin);
       std::cout << j.dump(2) << "\n";
     } else if (!g.quiet) {
-      std::cout << inputs_text(inputs) << (margin ? margin_text(*margin) : "") << learn_report_text(report, model)
-                << "model written to " << st->output << "\n";
+      std::cout << inputs_text(inputs) << (margin ? margin_text(*margin) : "");
+      if (options.margin > 0.0) std::cout << margin_setting_text(options) << "\n";
+      std::cout << learn_report_text(report, model) << "model written to " << st->output << "\n";
     }
   });
 }

@@ -138,6 +138,11 @@ nlohmann::json margin_json(const limits::MarginChoice& c) {
   return {{"margin_deg", c.margin / kDeg}, {"margin_outward", c.outward}, {"target_acceptance", c.target}, {"groups", c.groups}, {"curve", curve}};
 }
 
+std::string margin_setting_text(const limits::LearnOptions& o) {
+  return "generalisation margin " + fmt("%.1f", o.margin / kDeg) + "°" +
+         (o.margin > 0.0 && o.margin_outward < 1.0 ? ", outward fraction " + fmt("%.2f", o.margin_outward) : std::string());
+}
+
 std::string margin_text(const limits::MarginChoice& c) {
   std::ostringstream s;
   s << "generalisation margin by leave-one-group-out cross-validation over " << c.groups << " groups (target "

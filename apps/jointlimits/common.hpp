@@ -49,6 +49,8 @@ struct LearnFlags {
 };
 
 nlohmann::json margin_json(const limits::MarginChoice& c);
+/// "generalisation margin M°", with ", outward fraction F" when the margin is drawn back.
+std::string margin_setting_text(const limits::LearnOptions& o);
 std::string margin_text(const limits::MarginChoice& c);
 
 /// Options for reading motion-capture inputs, shared by learn, check and extract.
