@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <optional>
 #include <regex>
 #include <sstream>
 
@@ -18,6 +19,19 @@
 namespace jointlimits::cli {
 namespace {
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
+
+// The number that is the whole of `text`, or nullopt (std::stod on all of it).
+std::optional<double> whole_number(const std::string& text) {
+  std::size_t used = 0;
+  double v = 0.0;
+  try {
+    v = std::stod(text, &used);
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+  if (used != text.size()) return std::nullopt;
+  return v;
+}
 
 std::string fmt(const char* f, double v) {
   char buf[64];
@@ -89,17 +103,11 @@ void LearnFlags::apply_couplings(limits::LearnOptions& o, const std::vector<io::
 std::optional<limits::MarginChoice> LearnFlags::apply_margin(limits::LearnOptions& o, const std::vector<io::PoseTable>& tables,
                                                              const std::vector<std::string>& paths) const {
   if (margin != "auto") {
-    std::size_t used = 0;
-    double deg = 0.0;
-    try {
-      deg = std::stod(margin, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used != margin.size() || !std::isfinite(deg) || deg < 0.0 || deg > 180.0) {
+    const std::optional<double> deg = whole_number(margin);
+    if (!deg || !std::isfinite(*deg) || *deg < 0.0 || *deg > 180.0) {
       throw InvalidInputError("--margin '" + margin + "': expected degrees in [0, 180] or auto");
     }
-    o.margin = deg * kDeg;
+    o.margin = *deg * kDeg;
     return std::nullopt;
   }
   std::vector<std::string> groups;
@@ -168,18 +176,12 @@ limits::LearnOptions LearnFlags::resolve() const {
   if (reference == "com") {
     o.voxel.reference = field::DensityReference::kCenterOfMass;
   } else {
-    std::size_t used = 0;
-    double rho = 0.0;
-    try {
-      rho = std::stod(reference, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used != reference.size() || !(rho > 0.0) || !std::isfinite(rho)) {
+    const std::optional<double> rho = whole_number(reference);
+    if (!rho || !(*rho > 0.0) || !std::isfinite(*rho)) {
       throw InvalidInputError("--reference '" + reference + "': expected com or a positive number");
     }
     o.voxel.reference = field::DensityReference::kAbsolute;
-    o.voxel.absolute_density = rho;
+    o.voxel.absolute_density = *rho;
   }
   o.interval_margin = interval_margin_deg * kDeg;
   if (margin_outward == "auto") {
@@ -189,17 +191,11 @@ limits::LearnOptions LearnFlags::resolve() const {
       if (!(f >= 0.0 && f <= 1.0)) throw InvalidInputError("--outward-candidates: " + fmt("%g", f) + " is not a fraction in [0, 1]");
     }
   } else {
-    std::size_t used = 0;
-    double f = 0.0;
-    try {
-      f = std::stod(margin_outward, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used != margin_outward.size() || !(f >= 0.0 && f <= 1.0)) {
+    const std::optional<double> f = whole_number(margin_outward);
+    if (!f || !(*f >= 0.0 && *f <= 1.0)) {
       throw InvalidInputError("--margin-outward '" + margin_outward + "': expected a fraction in [0, 1] or auto");
     }
-    o.margin_outward = f;
+    o.margin_outward = *f;
   }
   return o;
 }
