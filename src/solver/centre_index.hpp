@@ -65,9 +65,12 @@ class CentreIndex {
   [[nodiscard]] bool empty() const { return tree4_ == nullptr && tree2_ == nullptr; }
   [[nodiscard]] std::size_t size() const { return cloud_.kdtree_get_point_count(); }
 
-  // Up to k nearest centres to a pose, as poses of the joint.
-  void nearest(const limits::JointPose& p, std::size_t k, std::vector<limits::JointPose>& out) const {
+  // Up to k nearest centres to a pose, as poses of the joint; with `indices`, their indices too
+  // (those of centre(i)).
+  void nearest(const limits::JointPose& p, std::size_t k, std::vector<limits::JointPose>& out,
+               std::vector<std::size_t>* indices = nullptr) const {
     out.clear();
+    if (indices != nullptr) indices->clear();
     if (empty() || k == 0) return;
     k = std::min(k, size());
     double query[4] = {0, 0, 0, 0};
@@ -89,7 +92,7 @@ class CentreIndex {
     if (tree4_ != nullptr) {
       tree4_->findNeighbors(result, query, nanoflann::SearchParams(32));
       for (std::size_t i = 0; i < result.size(); ++i) found.push_back({d2[i], idx[i]});
-      finish(found, p.dof, out);
+      finish(found, p.dof, out, indices);
       return;
     }
     // Angles: the nearest on the torus (each angle periodic). The query's images shifted by ±2π
@@ -125,7 +128,7 @@ class CentreIndex {
                           query[1] + reach > lo_[1] + kTurn || query[1] - reach < hi_[1] - kTurn;
       if (!images) {
         for (std::size_t i = 0; i < primary; ++i) found.push_back({d2[i], idx[i]});
-        finish(found, p.dof, out);
+        finish(found, p.dof, out, indices);
         return;
       }
       take(primary);
@@ -147,7 +150,7 @@ class CentreIndex {
         }
       }
     }
-    finish(found, p.dof, out);
+    finish(found, p.dof, out, indices);
   }
 
   [[nodiscard]] limits::JointPose centre(std::size_t i, int dof) const {
@@ -165,9 +168,12 @@ class CentreIndex {
     bool operator<(const Found& o) const { return d2 < o.d2 || (d2 == o.d2 && index < o.index); }
   };
   // The found centres nearest first, equal distances by the lower stored index (on every path).
-  void finish(core::InlineVector<Found, 64>& found, int dof, std::vector<limits::JointPose>& out) const {
+  void finish(core::InlineVector<Found, 64>& found, int dof, std::vector<limits::JointPose>& out, std::vector<std::size_t>* indices) const {
     std::sort(found.begin(), found.end());
-    for (const Found& f : found) out.push_back(centre(f.index, dof));
+    for (const Found& f : found) {
+      out.push_back(centre(f.index, dof));
+      if (indices != nullptr) indices->push_back(f.index);
+    }
   }
   struct Cloud {
     int dims = 0;

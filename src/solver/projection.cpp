@@ -95,6 +95,10 @@ struct Projector::Impl {
   // Per coupled joint, one per keyframe of its coupling (in the coupling's order); else empty.
   std::vector<std::vector<std::unique_ptr<CentreIndex>>> keyframe_centres;
   std::vector<std::size_t> order;  // joints by level, parents first
+  // Per joint without a parent (whose validity is its own limit alone): whether each centre of
+  // its index is valid, decided once here, so that the seeds' candidates need no field lookup
+  // far from the last one. Empty for the other joints.
+  std::vector<std::vector<char>> centre_valid;
 
   Impl(const limits::JointLimitModel& model, std::vector<std::string> joints, ProjectionParams p)
       : params(p), tasks(model, std::move(joints)) {
@@ -105,6 +109,12 @@ struct Projector::Impl {
         for (const limits::Keyframe& k : c->keyframes()) keyframe_centres.back().push_back(std::make_unique<CentreIndex>(k.limit));
       }
       order.push_back(j);
+      centre_valid.emplace_back();
+      const CentreIndex& index = *centres.back();
+      if (tasks.parent_of(j) < 0 && !index.empty()) {
+        const limits::JointLimit& lim = tasks.limit(j);
+        for (std::size_t i = 0; i < index.size(); ++i) centre_valid.back().push_back(lim.value(index.centre(i, lim.dof())) >= lim.iso() ? 1 : 0);
+      }
     }
     std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return tasks.level_of(a) < tasks.level_of(b); });
   }
@@ -150,11 +160,14 @@ struct Projector::Impl {
     } else {
       const CentreIndex& index = *centres[j];
       const auto want = static_cast<std::size_t>(params.seed_candidates);
-      // The first `want` valid candidates, in order.
-      auto keep_valid = [&](std::vector<JointPose>& c) {
+      // The first `want` valid candidates, in order; with `known`, the validity of the centres
+      // `found` (centre_valid: the same decisions, without the lookups).
+      const std::vector<char>* known = centre_valid[j].empty() ? nullptr : &centre_valid[j];
+      std::vector<std::size_t> found;
+      auto keep_valid = [&](std::vector<JointPose>& c, const std::vector<char>* flags) {
         std::size_t kept = 0;
         for (std::size_t i = 0; i < c.size() && kept < want; ++i) {
-          if (valid_at(c[i])) c[kept++] = c[i];
+          if (flags != nullptr ? (*flags)[found[i]] != 0 : valid_at(c[i])) c[kept++] = c[i];
         }
         c.resize(kept);
       };
@@ -164,14 +177,14 @@ struct Projector::Impl {
         const limits::Coupling& c = *tasks.coupling(j);
         const limits::Keyframe& k = c.keyframe_at(poses[static_cast<std::size_t>(tasks.parent_of(j))]);
         keyframe_centres[j][static_cast<std::size_t>(&k - c.keyframes().data())]->nearest(start, 4 * want, candidates);
-        keep_valid(candidates);
+        keep_valid(candidates, nullptr);
       }
       // The joint's own centres are inside its own field; a coupled child's must satisfy the
       // conditioned limit too: search wider, then everything.
       for (std::size_t k : {want, 8 * want + 24, index.size()}) {
         if (!candidates.empty()) break;
-        index.nearest(start, k, candidates);
-        keep_valid(candidates);
+        index.nearest(start, k, candidates, known != nullptr ? &found : nullptr);
+        keep_valid(candidates, known);
         if (k >= index.size()) break;
       }
     }
@@ -180,8 +193,7 @@ struct Projector::Impl {
     const int coarse = std::min(params.bisection_steps, 8);
     // A candidate's coarse pass stops early once its crossing cannot be nearer than the best one
     // (lo · length ≥ best): it could not be chosen.
-    auto bisect = [&](const JointPose& c, double lo, double hi, int steps, double length, double bound) {
-      const Geodesic g(start, c);
+    auto bisect = [&](const Geodesic& g, double lo, double hi, int steps, double length, double bound) {
       for (int s = 0; s < steps && lo * length < bound; ++s) {
         const double mid = 0.5 * (lo + hi);
         (valid_at(g.at(mid)) ? hi : lo) = mid;
@@ -197,7 +209,20 @@ struct Projector::Impl {
     for (const JointPose& c : candidates) {
       if (++tried > static_cast<std::size_t>(params.seed_candidates)) break;
       const double length = distance(start, c);
-      const auto bracket = bisect(c, 0.0, 1.0, coarse, length, best);
+      const Geodesic g(start, c);
+      double hi = 1.0;
+      int steps = coarse;
+      // Once a crossing is known, a later candidate can only win before the best distance: its
+      // geodesic is probed there first. Invalid there, it is passed over (one check instead of
+      // the halvings its coarse pass would take to reach that distance); valid, its pass
+      // bisects the part before it only.
+      if (best < length && coarse > 1) {
+        const double t = best / length;
+        if (!valid_at(g.at(t))) continue;
+        hi = t;
+        --steps;
+      }
+      const auto bracket = bisect(g, 0.0, hi, steps, length, best);
       const double d = bracket.second * length;
       if (d < best && bracket.first * length < best) {
         best = d;
@@ -207,9 +232,10 @@ struct Projector::Impl {
       }
     }
     if (best_c != nullptr) {
-      const auto bracket = bisect(*best_c, best_bracket.first, best_bracket.second, params.bisection_steps - coarse, best_length,
+      const Geodesic g(start, *best_c);
+      const auto bracket = bisect(g, best_bracket.first, best_bracket.second, params.bisection_steps - coarse, best_length,
                                   std::numeric_limits<double>::infinity());
-      chosen = Geodesic(start, *best_c).at(bracket.second);
+      chosen = g.at(bracket.second);
       if (!valid_at(chosen)) {
         chosen = *best_c;  // round-off at the crossing: the candidate itself is valid
         if (!valid_at(chosen)) best = std::numeric_limits<double>::infinity();

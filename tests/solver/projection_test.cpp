@@ -175,6 +175,37 @@ TEST(Projection, EveryUniformRandomPoseBecomesValidAndTheModelAgrees) {
   EXPECT_EQ(made, invalid);
 }
 
+// A joint without a parent has the validity of its centres decided once, when the projector is
+// made (the seeds' candidates then need no lookup). A centre is valid in its own field, except
+// where the index had to move it: a voxel whose centre lies outside the unit ball of (qx, qy, qz)
+// is indexed at the nearest rotation, here 0.15 away, where its own primitive gives F = 4 < iso.
+// Poses near it must be seeded from the other voxel; taking the moved centre as a valid
+// candidate would make the seed bisect towards it and fail.
+TEST(Projection, SeedsPassOverCentresThatAreNotValidInTheirOwnField) {
+  jl::field::Voxel<3> outside, inside;
+  outside.center = Eigen::Vector3d(0.0, 0.0, 1.15);
+  inside.center = Eigen::Vector3d(0.3, 0.0, 0.0);
+  outside.width = inside.width = 0.2;
+  jl::limits::JointLimitModel model;
+  model.add(jl::limits::JointLimit::quaternion_field("shoulder", jl::field::Field3({outside, inside}, jl::field::FieldParams{})));
+  const jl::limits::JointLimit& lim = model.at("shoulder");
+  ASSERT_LT(lim.value(JointPose::of_rotation(jl::rotation::unembed(Eigen::Vector3d(0.0, 0.0, 1.0)))), lim.iso());
+  const jl::solver::Projector proj(model, {"shoulder"});
+  std::mt19937_64 rng(41);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int i = 0; i < 50; ++i) {
+    // Turns of 160–180° about axes within about 10° of z: nearest to the moved centre.
+    const Eigen::Vector3d axis = Eigen::Vector3d(0.15 * u(rng), 0.15 * u(rng), 1.0).normalized();
+    const double angle = (170.0 + 10.0 * u(rng)) * kDeg;
+    const std::vector<JointPose> p{JointPose::of_rotation(Eigen::Quaterniond(Eigen::AngleAxisd(angle, axis)))};
+    const auto r = proj.project(p);
+    ASSERT_FALSE(r.was_valid) << i;
+    ASSERT_TRUE(r.made_valid) << i;
+    EXPECT_TRUE(r.seeded) << i;
+    EXPECT_GE(lim.value(r.poses[0]), lim.iso()) << i;
+  }
+}
+
 // Angles are periodic: an elbow flexed past 180° (written as a negative angle, in (−π, π]) is
 // brought back the shorter way round, over the seam, to the top of its range, not across the
 // whole range to its bottom.
