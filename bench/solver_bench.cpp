@@ -5,11 +5,13 @@
 
 #include <string>
 
+#include <cmath>
 #include <cstdlib>
 #include <numbers>
 #include <random>
 
 #include "jointlimits/core/random.hpp"
+#include "jointlimits/io/pose_table.hpp"
 #include "jointlimits/limits/learn.hpp"
 #include "jointlimits/limits/model_io.hpp"
 #include "jointlimits/solver/projection.hpp"
@@ -102,11 +104,12 @@ void BM_ProjectUniformSyntheticSeedOnly(benchmark::State& state) {
 // A model from a file, e.g. one learned from UI-PRMD (docs/solver.md), with the default 4 seed
 // candidates and with 2 and 1:
 //   JOINTLIMITS_BENCH_MODEL=uiprmd.json jointlimits_bench --benchmark_filter=ProjectUniformModelFile
-void BM_ProjectUniformModelFile(benchmark::State& state) {
+// The model of JOINTLIMITS_BENCH_MODEL, or nullptr after marking the benchmark skipped.
+const jl::limits::JointLimitModel* model_file(benchmark::State& state) {
   const char* path = std::getenv("JOINTLIMITS_BENCH_MODEL");
   if (path == nullptr) {
     state.SkipWithError("set JOINTLIMITS_BENCH_MODEL to a model file with shoulder and elbow");
-    return;
+    return nullptr;
   }
   static std::string error;
   static const jl::limits::JointLimitModel model = [&] {
@@ -119,9 +122,60 @@ void BM_ProjectUniformModelFile(benchmark::State& state) {
   }();
   if (!error.empty()) {
     state.SkipWithError(error.c_str());
-    return;
+    return nullptr;
   }
-  project_all(state, model, jl::solver::StepRule::kPriority, true, 10000, 1, static_cast<int>(state.range(0)));
+  return &model;
+}
+
+void BM_ProjectUniformModelFile(benchmark::State& state) {
+  if (const jl::limits::JointLimitModel* model = model_file(state)) {
+    project_all(state, *model, jl::solver::StepRule::kPriority, true, 10000, 1, static_cast<int>(state.range(0)));
+  }
+}
+
+// The same 10,000 poses as one pose table through solver::project_table on one thread, the way
+// `jointlimits project` takes a file: the table's frames are projected in an order that keeps
+// consecutive ones near each other (each frame's result is the one it gets alone).
+void project_table_all(benchmark::State& state, const jl::limits::JointLimitModel& model) {
+  static const jl::io::PoseTable table = [] {
+    const auto poses = uniform_arm_poses(10000, 42);
+    jl::io::PoseTable t;
+    jl::io::PoseColumn shoulder{"shoulder", 3, Eigen::MatrixXd(4, 10000), 0};
+    jl::io::PoseColumn elbow{"elbow", 2, Eigen::MatrixXd(2, 10000), 0};
+    for (Eigen::Index f = 0; f < 10000; ++f) {
+      t.frame.push_back(f);
+      const Eigen::Quaterniond& q = poses[static_cast<std::size_t>(f)][0].rotation;
+      shoulder.values.col(f) << q.w(), q.x(), q.y(), q.z();
+      elbow.values.col(f) = poses[static_cast<std::size_t>(f)][1].angles.head<2>();
+    }
+    t.joints = {shoulder, elbow};
+    return t;
+  }();
+  std::int64_t invalid = 0, made = 0, iterations = 0;
+  double moved = 0.0;
+  for (auto _ : state) {
+    const jl::solver::TableProjection p = jl::solver::project_table(model, table, {}, 1);
+    invalid = made = iterations = 0;
+    moved = 0.0;
+    for (Eigen::Index f = 0; f < 10000; ++f) {
+      const jl::solver::FrameProjection& r = p.frames[static_cast<std::size_t>(f)];
+      if (r.was_valid) continue;
+      ++invalid;
+      made += r.made_valid ? 1 : 0;
+      iterations += r.iterations;
+      moved += std::hypot(p.moved(0, f), p.moved(1, f));
+    }
+  }
+  state.counters["invalid"] = static_cast<double>(invalid);
+  state.counters["made_valid_fraction"] = invalid > 0 ? static_cast<double>(made) / static_cast<double>(invalid) : 1.0;
+  state.counters["mean_iterations"] = invalid > 0 ? static_cast<double>(iterations) / static_cast<double>(invalid) : 0.0;
+  state.counters["mean_moved_deg"] = invalid > 0 ? moved / static_cast<double>(invalid) * 180.0 / std::numbers::pi : 0.0;
+  // Time per projected (invalid) pose; the valid ones and the table's bookkeeping included.
+  state.SetItemsProcessed(state.iterations() * invalid);
+}
+void BM_ProjectTableUniformSynthetic(benchmark::State& state) { project_table_all(state, synthetic_model()); }
+void BM_ProjectTableUniformModelFile(benchmark::State& state) {
+  if (const jl::limits::JointLimitModel* model = model_file(state)) project_table_all(state, *model);
 }
 
 }  // namespace
@@ -132,3 +186,5 @@ BENCHMARK(BM_ProjectUniformSyntheticSimpleStep)->Unit(benchmark::kMillisecond)->
 BENCHMARK(BM_ProjectUniformSyntheticSeeds)->ArgName("seeds")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectUniformSyntheticSeedOnly)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectUniformModelFile)->ArgName("seeds")->Arg(4)->Arg(2)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_ProjectTableUniformSynthetic)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_ProjectTableUniformModelFile)->Unit(benchmark::kMillisecond)->Iterations(2);

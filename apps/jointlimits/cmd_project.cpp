@@ -43,6 +43,7 @@ void register_project(CLI::App& app, GlobalOptions& g) {
     int iterations = 30;
     double min_progress = solver::ProjectionParams{}.min_progress;
     int halvings = solver::ProjectionParams{}.max_halvings;
+    unsigned threads = 0;
     InputFlags input_flags;
   };
   auto st = std::make_shared<State>();
@@ -62,6 +63,9 @@ void register_project(CLI::App& app, GlobalOptions& g) {
       ->capture_default_str();
   cmd->add_option("--max-halvings", st->halvings, "line-search halvings of a step before the refinement of a frame ends")
       ->check(CLI::Range(0, 30))
+      ->capture_default_str();
+  cmd->add_option("--threads", st->threads, "threads that project frames (0: every hardware thread)")
+      ->check(CLI::Range(0U, 1024U))
       ->capture_default_str();
   st->input_flags.add_to(*cmd);
   cmd->callback([st, &g]() {
@@ -83,7 +87,7 @@ void register_project(CLI::App& app, GlobalOptions& g) {
     params.refine = !st->no_refine;
     params.rule = st->simple ? solver::StepRule::kSimple : solver::StepRule::kPriority;
     const auto t0 = std::chrono::steady_clock::now();
-    solver::TableProjection p = solver::project_table(model, table, params);
+    solver::TableProjection p = solver::project_table(model, table, params, st->threads);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     for (const std::string& j : p.ignored) {
       if (!g.quiet) std::cerr << "jointlimits: warning: " << st->input << ": joint '" << j << "' is not in the model; copied unchanged\n";
@@ -153,6 +157,7 @@ void register_project(CLI::App& app, GlobalOptions& g) {
                                   {"mean_iterations", invalid > 0 ? static_cast<double>(iterations) / static_cast<double>(invalid) : 0.0},
                                   {"seconds", seconds},
                                   {"seconds_per_invalid_frame", per},
+                                  {"threads", st->threads == 0 ? parallel::threads() : st->threads},
                                   {"step", st->simple ? "simple" : "priority"},
                                   {"joints", joints},
                                   {"output", st->output},
@@ -167,7 +172,7 @@ void register_project(CLI::App& app, GlobalOptions& g) {
         std::printf("  %s: over %lld invalid frame(s) moved by %.2f° on average, %.2f° at most\n", p.joints[k].c_str(), static_cast<long long>(count[k]),
                     count[k] > 0 ? sum[k] / static_cast<double>(count[k]) * kDeg : 0.0, largest[k] * kDeg);
       }
-      std::printf("%.3f s (%.2f µs per invalid frame, %u thread(s)); wrote %s and %s\n", seconds, per * 1e6, parallel::threads(),
+      std::printf("%.3f s (%.2f µs per invalid frame, %u thread(s)); wrote %s and %s\n", seconds, per * 1e6, st->threads == 0 ? parallel::threads() : st->threads,
                   st->output.c_str(), moved_file.c_str());
     }
   });

@@ -1,6 +1,8 @@
 #include "jointlimits/solver/projection.hpp"
 
 #include <algorithm>
+#include <bit>
+#include <utility>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -523,7 +525,46 @@ FrameProjection Projector::project(std::span<const JointPose> poses) const {
   return out;
 }
 
-TableProjection project_table(const limits::JointLimitModel& model, const io::PoseTable& table, const ProjectionParams& params) {
+namespace {
+
+// The frames with some known joint (mask ≠ 0), along a Morton curve over the first known joint's
+// field coordinates (JointPose::point: the embedded rotation in the unit ball, or the angles
+// wrapped to (−π, π] and divided by π), 10 bits per axis; ties in frame order.
+std::vector<std::size_t> locality_order(const io::PoseTable& table, const std::vector<std::size_t>& cols,
+                                        const std::vector<std::uint64_t>& mask) {
+  std::vector<std::pair<std::uint32_t, std::size_t>> keyed;
+  keyed.reserve(mask.size());
+  for (std::size_t f = 0; f < mask.size(); ++f) {
+    if (mask[f] == 0) continue;
+    const auto k = static_cast<std::size_t>(std::countr_zero(mask[f]));
+    const io::PoseColumn& col = table.joints[cols[k]];
+    const JointPose pose = limits::pose_at(col, static_cast<Eigen::Index>(f));
+    Eigen::Vector3d x = pose.point();
+    if (col.dof != 3) {
+      for (int a = 0; a < col.dof; ++a) x[a] = wrap_angle(x[a]) / std::numbers::pi;
+    }
+    std::uint32_t cell[3];
+    for (int a = 0; a < 3; ++a) {
+      const double u = std::clamp(0.5 * (x[a] + 1.0), 0.0, 1.0);
+      cell[a] = std::min<std::uint32_t>(1023, static_cast<std::uint32_t>(u * 1024.0));
+    }
+    std::uint32_t key = 0;
+    for (int bit = 9; bit >= 0; --bit) {
+      for (int a = 0; a < 3; ++a) key = (key << 1) | ((cell[a] >> bit) & 1U);
+    }
+    keyed.emplace_back(key, f);
+  }
+  std::sort(keyed.begin(), keyed.end());
+  std::vector<std::size_t> out;
+  out.reserve(keyed.size());
+  for (const auto& [key, f] : keyed) out.push_back(f);
+  return out;
+}
+
+}  // namespace
+
+TableProjection project_table(const limits::JointLimitModel& model, const io::PoseTable& table, const ProjectionParams& params,
+                              unsigned threads) {
   TableProjection out;
   out.table = table;
   std::vector<std::size_t> cols;  // table columns the model knows
@@ -558,12 +599,13 @@ TableProjection project_table(const limits::JointLimitModel& model, const io::Po
       projectors.emplace(m, std::make_unique<Projector>(model, std::move(names), params));
     }
   }
-  parallel::parallel_for(static_cast<std::size_t>(frames), [&](std::size_t begin, std::size_t end) {
+  const std::vector<std::size_t> order = locality_order(table, cols, mask);
+  parallel::parallel_for(order.size(), [&](std::size_t begin, std::size_t end) {
     std::vector<JointPose> poses;
     std::vector<std::size_t> which;
-    for (std::size_t f = begin; f < end; ++f) {
+    for (std::size_t i = begin; i < end; ++i) {
+      const std::size_t f = order[i];
       const std::uint64_t m = mask[f];
-      if (m == 0) continue;
       poses.clear();
       which.clear();
       for (std::size_t k = 0; k < cols.size(); ++k) {
@@ -591,7 +633,7 @@ TableProjection project_table(const limits::JointLimitModel& model, const io::Po
       p.poses.clear();
       out.frames[f] = std::move(p);
     }
-  }, 64);
+  }, 64, threads);
   return out;
 }
 

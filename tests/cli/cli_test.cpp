@@ -730,6 +730,12 @@ TEST_F(CliTest, ProjectMakesEveryFrameValidKeepsValidOnesAndReportsTheMoves) {
   EXPECT_EQ(chest[2], "1");
   EXPECT_GT(std::stod(chest[7]) + std::stod(chest[8]), 0.0);
   EXPECT_LT(std::stod(chest[8]), 90.0);
+  // One thread gives the same files, byte for byte.
+  const std::string one = path("one.csv");
+  const json j1 = parse_object(ok({"project", "--model", model, table, "-o", one, "--json", "--threads", "1"}));
+  EXPECT_EQ(j1.at("threads").get<int>(), 1);
+  EXPECT_EQ(slurp(one), slurp(out));
+  EXPECT_EQ(slurp(path("one.moved.csv")), slurp(path("out.moved.csv")));
 }
 
 TEST_F(CliTest, ProjectBadInputFailsAndWritesNothing) {
@@ -746,4 +752,11 @@ TEST_F(CliTest, ProjectBadInputFailsAndWritesNothing) {
   const Result m = run({"project", "--model", path("notmodel.json"), bad, "-o", out});
   EXPECT_NE(m.code, 0);
   EXPECT_FALSE(fs::exists(out));
+  // A thread count that is not one.
+  for (const char* threads : {"-1", "x", "2000"}) {
+    const Result t = run({"project", "--model", model, bad, "-o", out, "--threads", threads});
+    EXPECT_NE(t.code, 0) << threads;
+    EXPECT_TRUE(contains(t.err, "threads")) << t.err;
+    EXPECT_FALSE(fs::exists(out));
+  }
 }

@@ -526,3 +526,46 @@ TEST(Projection, TablesKeepColumnsFramesAndUnknownJoints) {
     }
   }
 }
+
+// project_table projects the frames in an order of its own (near ones together, for the caches):
+// a table of unordered poses, with a frame whose elbow is unknown, gives every frame the result
+// Projector::project gives it alone, bit for bit, on one thread and on several.
+TEST(Projection, TablesGiveEachFrameItsOwnResultWhateverTheOrder) {
+  std::mt19937_64 rng(23);
+  jl::io::PoseTable t;
+  constexpr Eigen::Index kFrames = 300;
+  jl::io::PoseColumn shoulder{"shoulder", 3, Eigen::MatrixXd(4, kFrames), 0};
+  jl::io::PoseColumn elbow{"elbow", 2, Eigen::MatrixXd(2, kFrames), 0};
+  for (Eigen::Index f = 0; f < kFrames; ++f) {
+    const auto p = random_arm(rng);
+    t.frame.push_back(f);
+    shoulder.values.col(f) = jl::rotation::to_wxyz(p[0].rotation);
+    elbow.values.col(f) = p[1].angles;
+  }
+  elbow.values.col(11).setConstant(std::nan(""));
+  elbow.missing = 1;
+  t.joints = {shoulder, elbow};
+  const jl::solver::Projector both(arm_model(), kArm), alone(arm_model(), {"shoulder"});
+  for (const unsigned threads : {1U, 2U}) {
+    const auto out = jl::solver::project_table(arm_model(), t, {}, threads);
+    int invalid = 0;
+    for (Eigen::Index f = 0; f < kFrames; ++f) {
+      std::vector<JointPose> in{JointPose::of_rotation(shoulder.quaternion(f))};
+      if (elbow.known(f)) in.push_back(JointPose::of_angles(elbow.values(0, f), elbow.values(1, f)));
+      const auto r = (elbow.known(f) ? both : alone).project(in);
+      const auto& got = out.frames[static_cast<std::size_t>(f)];
+      invalid += r.was_valid ? 0 : 1;
+      ASSERT_EQ(got.was_valid, r.was_valid) << f;
+      EXPECT_EQ(got.made_valid, r.made_valid) << f;
+      EXPECT_EQ(got.iterations, r.iterations) << f;
+      for (std::size_t j = 0; j < in.size(); ++j) EXPECT_EQ(out.moved(static_cast<Eigen::Index>(j), f), r.moved[j]) << f;
+      Eigen::Quaterniond q = r.poses[0].rotation;
+      if (q.dot(shoulder.quaternion(f)) < 0.0) q.coeffs() = -q.coeffs();
+      EXPECT_EQ(out.table.joints[0].values.col(f), r.was_valid ? shoulder.values.col(f) : jl::rotation::to_wxyz(q)) << f;
+      if (elbow.known(f)) {
+        EXPECT_EQ(out.table.joints[1].values.col(f), r.poses[1].angles.head<2>()) << f;
+      }
+    }
+    EXPECT_GT(invalid, 250);
+  }
+}

@@ -15,11 +15,13 @@ namespace jointlimits::parallel {
 [[nodiscard]] inline unsigned threads() { return std::max(1u, std::thread::hardware_concurrency()); }
 
 /// Calls body(begin, end) on disjoint contiguous chunks covering [0, n), on up to threads()
-/// threads; runs inline when n < min_chunk·2 or one thread is available. The first exception
-/// thrown by a chunk is rethrown here after every thread has finished.
+/// threads (up to max_threads when it is not 0); runs inline when n < min_chunk·2 or one thread
+/// is available. The first exception thrown by a chunk is rethrown here after every thread has
+/// finished.
 template <typename Body>
-void parallel_for(std::size_t n, Body&& body, std::size_t min_chunk = 4096) {
-  const std::size_t workers = std::min<std::size_t>(threads(), std::max<std::size_t>(1, n / std::max<std::size_t>(1, min_chunk)));
+void parallel_for(std::size_t n, Body&& body, std::size_t min_chunk = 4096, unsigned max_threads = 0) {
+  const unsigned available = max_threads == 0 ? threads() : max_threads;
+  const std::size_t workers = std::min<std::size_t>(available, std::max<std::size_t>(1, n / std::max<std::size_t>(1, min_chunk)));
   if (workers <= 1) {
     if (n > 0) body(std::size_t{0}, n);
     return;

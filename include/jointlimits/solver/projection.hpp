@@ -129,12 +129,16 @@ struct TableProjection {
   std::vector<FrameProjection> frames;  ///< poses cleared (they are in `table`)
 };
 
-/// Projects every frame of a table (frames in parallel, core/parallel.hpp). A frame's unknown
-/// joints stay unknown and are left out of its projection; their coupled children are then
-/// constrained by their own limit only.
+/// Projects every frame of a table (frames in parallel, core/parallel.hpp, on up to `threads`
+/// threads; 0: every hardware thread). A frame's unknown joints stay unknown and are left out of
+/// its projection; their coupled children are then constrained by their own limit only.
+/// The frames are projected in an order that keeps consecutive ones near each other in the
+/// joint space (a Morton curve over the first known joint's field coordinates), so that a table
+/// of unordered poses reads the model from the caches more often. Each frame's result is the
+/// one Projector::project gives it alone, bit for bit, whatever the order.
 /// @throws InvalidInputError if a table joint has a different DOF in the model, or no table
 ///         joint is in the model.
 [[nodiscard]] TableProjection project_table(const limits::JointLimitModel& model, const io::PoseTable& table,
-                                            const ProjectionParams& params = {});
+                                            const ProjectionParams& params = {}, unsigned threads = 0);
 
 }  // namespace jointlimits::solver
