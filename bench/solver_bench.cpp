@@ -32,11 +32,13 @@ std::vector<std::vector<jl::limits::JointPose>> uniform_arm_poses(std::size_t n,
   return out;
 }
 
-// Projects the 10,000 poses in turn (or the first `first` of them, `repeats` times over);
-// reports per projection of an invalid pose.
-void project_all(benchmark::State& state, const jl::limits::JointLimitModel& model, jl::solver::StepRule rule, bool refine,
-                 std::size_t first = 10000, int repeats = 1, int seed_candidates = jl::solver::ProjectionParams{}.seed_candidates) {
-  static const auto poses = uniform_arm_poses(10000, 42);
+using ArmPoses = std::vector<std::vector<jl::limits::JointPose>>;
+
+// Projects `poses` in turn (or the first `first` of them, `repeats` times over); reports per
+// projection of an invalid pose.
+void project_each(benchmark::State& state, const jl::limits::JointLimitModel& model, const ArmPoses& poses, jl::solver::StepRule rule,
+                  bool refine, std::size_t first, int repeats = 1, int seed_candidates = jl::solver::ProjectionParams{}.seed_candidates) {
+  first = std::min(first, poses.size());
   jl::solver::ProjectionParams params;
   params.rule = rule;
   params.refine = refine;
@@ -72,6 +74,13 @@ void project_all(benchmark::State& state, const jl::limits::JointLimitModel& mod
   state.SetItemsProcessed(state.iterations() * invalid);
 }
 
+// The 10,000 uniform poses.
+void project_all(benchmark::State& state, const jl::limits::JointLimitModel& model, jl::solver::StepRule rule, bool refine,
+                 std::size_t first = 10000, int repeats = 1, int seed_candidates = jl::solver::ProjectionParams{}.seed_candidates) {
+  static const ArmPoses poses = uniform_arm_poses(10000, 42);
+  project_each(state, model, poses, rule, refine, first, repeats, seed_candidates);
+}
+
 const jl::limits::JointLimitModel& synthetic_model() {
   static const jl::limits::JointLimitModel model = [] {
     const jl::synthetic::SyntheticArm arm;
@@ -99,6 +108,28 @@ void BM_ProjectUniformSyntheticSeeds(benchmark::State& state) {
 }
 void BM_ProjectUniformSyntheticSeedOnly(benchmark::State& state) {
   project_all(state, synthetic_model(), jl::solver::StepRule::kPriority, false);
+}
+
+// Poses near the valid set, what a tracker or a noisy recording hands over: 10,000 valid poses of
+// the synthetic subject (a sweep of its own, seed 7), the shoulder turned by up to 20° about a
+// random axis and each elbow angle moved by up to ±20°, uniformly; the ones still valid cost a
+// check each.
+void BM_ProjectNearSynthetic(benchmark::State& state) {
+  static const ArmPoses poses = [] {
+    const jl::io::PoseTable t = jl::synthetic::SyntheticArm().sweep(10000, 7);
+    std::mt19937_64 rng(8);
+    constexpr double kMax = 20.0 * std::numbers::pi / 180.0;
+    ArmPoses out;
+    for (Eigen::Index f = 0; f < 10000; ++f) {
+      const Eigen::Vector3d axis = jl::random::uniform_rotation(rng) * Eigen::Vector3d::UnitX();
+      const Eigen::Quaterniond turn(Eigen::AngleAxisd(jl::random::uniform(rng, 0.0, kMax), axis));
+      const Eigen::Vector2d a = t.joints[1].values.col(f);
+      out.push_back({jl::limits::JointPose::of_rotation(t.joints[0].quaternion(f) * turn),
+                     jl::limits::JointPose::of_angles(a[0] + jl::random::uniform(rng, -kMax, kMax), a[1] + jl::random::uniform(rng, -kMax, kMax))});
+    }
+    return out;
+  }();
+  project_each(state, synthetic_model(), poses, jl::solver::StepRule::kPriority, true, poses.size());
 }
 
 // A model from a file, e.g. one learned from UI-PRMD (docs/solver.md), with the default 4 seed
@@ -186,5 +217,6 @@ BENCHMARK(BM_ProjectUniformSyntheticSimpleStep)->Unit(benchmark::kMillisecond)->
 BENCHMARK(BM_ProjectUniformSyntheticSeeds)->ArgName("seeds")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectUniformSyntheticSeedOnly)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectUniformModelFile)->ArgName("seeds")->Arg(4)->Arg(2)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_ProjectNearSynthetic)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectTableUniformSynthetic)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectTableUniformModelFile)->Unit(benchmark::kMillisecond)->Iterations(2);

@@ -7,10 +7,12 @@
 /// 1. **Valid frames come back unchanged** (bit for bit).
 /// 2. **Seeding.** Each invalid joint, parents first, is moved to a valid pose near it: towards
 ///    each of its `seed_candidates` nearest primitive centres (nanoflann k-d trees over the
-///    joint's own field; a centre is always inside its own field, F ≥ iso), the first valid
-///    point of the geodesic (slerp for 3 DOF, a straight segment for angles, the shorter way
-///    round each) is found by
-///    bisection, and the nearest of those is kept. For a coupled child, candidates must also
+///    joint's own field; a centre is inside its own field, F ≥ iso, unless the index had to
+///    move it onto the rotations, which is decided once per centre with the projector), the
+///    first valid point of the geodesic (slerp for 3 DOF, a straight segment for angles, the
+///    shorter way round each) is found by bisection, and the nearest of those is kept (a later
+///    candidate is first checked at the best distance found so far, and passed over when
+///    invalid there). For a coupled child, candidates must also
 ///    satisfy the limit conditioned on the (seeded) parent, and the first ones are the centres
 ///    of the keyframe that holds there (a k-d tree per keyframe, built with the projector). A
 ///    1-DOF interval is clamped to its nearer end, the shorter way round.
