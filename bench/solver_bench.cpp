@@ -34,10 +34,11 @@ std::vector<std::vector<jl::limits::JointPose>> uniform_arm_poses(std::size_t n,
 
 using ArmPoses = std::vector<std::vector<jl::limits::JointPose>>;
 
-// Projects `poses` in turn (or the first `first` of them, `repeats` times over); reports per
-// projection of an invalid pose.
+// Projects `poses` in turn (or the first `first` of them, `repeats` times over), each `each`
+// times in a row; reports per invalid pose (all its `each` projections).
 void project_each(benchmark::State& state, const jl::limits::JointLimitModel& model, const ArmPoses& poses, jl::solver::StepRule rule,
-                  bool refine, std::size_t first, int repeats = 1, int seed_candidates = jl::solver::ProjectionParams{}.seed_candidates) {
+                  bool refine, std::size_t first, int repeats = 1, int seed_candidates = jl::solver::ProjectionParams{}.seed_candidates,
+                  int each = 1) {
   first = std::min(first, poses.size());
   jl::solver::ProjectionParams params;
   params.rule = rule;
@@ -51,6 +52,7 @@ void project_each(benchmark::State& state, const jl::limits::JointLimitModel& mo
     moved = largest = 0.0;
     for (int rep = 0; rep < repeats; ++rep) {
       for (std::size_t i = 0; i < first; ++i) {
+        for (int k = 1; k < each; ++k) benchmark::DoNotOptimize(proj.project(poses[i]));
         const auto r = proj.project(poses[i]);
         if (r.was_valid) continue;
         ++invalid;
@@ -98,6 +100,13 @@ void BM_ProjectUniformSynthetic(benchmark::State& state) {
 // in the core's caches. The difference from BM_ProjectUniformSynthetic is the memory's share.
 void BM_ProjectUniformSyntheticCacheResident(benchmark::State& state) {
   project_all(state, synthetic_model(), jl::solver::StepRule::kPriority, true, 10, 1000);
+}
+// Each pose projected twice in a row: the second projection finds the model data it reads in the
+// caches, so (this − BM_ProjectUniformSynthetic) is a warm projection's cost, on the same work.
+void BM_ProjectUniformSyntheticTwice(benchmark::State& state) {
+  static const ArmPoses poses = uniform_arm_poses(10000, 42);
+  project_each(state, synthetic_model(), poses, jl::solver::StepRule::kPriority, true, poses.size(), 1,
+               jl::solver::ProjectionParams{}.seed_candidates, 2);
 }
 void BM_ProjectUniformSyntheticSimpleStep(benchmark::State& state) {
   project_all(state, synthetic_model(), jl::solver::StepRule::kSimple, true);
@@ -213,6 +222,7 @@ void BM_ProjectTableUniformModelFile(benchmark::State& state) {
 
 BENCHMARK(BM_ProjectUniformSynthetic)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectUniformSyntheticCacheResident)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_ProjectUniformSyntheticTwice)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectUniformSyntheticSimpleStep)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectUniformSyntheticSeeds)->ArgName("seeds")->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectUniformSyntheticSeedOnly)->Unit(benchmark::kMillisecond)->Iterations(2);
