@@ -9,7 +9,6 @@
 
 #include "common.hpp"
 #include "jointlimits/core/error.hpp"
-#include "jointlimits/core/parallel.hpp"
 #include "jointlimits/io/pose_table.hpp"
 #include "jointlimits/limits/model_io.hpp"
 #include "jointlimits/solver/projection.hpp"
@@ -64,7 +63,7 @@ void register_project(CLI::App& app, GlobalOptions& g) {
   cmd->add_option("--max-halvings", st->halvings, "line-search halvings of a step before the refinement of a frame ends")
       ->check(CLI::Range(0, 30))
       ->capture_default_str();
-  cmd->add_option("--threads", st->threads, "threads that project frames (0: every hardware thread)")
+  cmd->add_option("--threads", st->threads, "at most this many threads project frames (0: every hardware thread; one per 64 frames)")
       ->check(CLI::Range(0U, 1024U))
       ->capture_default_str();
   st->input_flags.add_to(*cmd);
@@ -157,7 +156,7 @@ void register_project(CLI::App& app, GlobalOptions& g) {
                                   {"mean_iterations", invalid > 0 ? static_cast<double>(iterations) / static_cast<double>(invalid) : 0.0},
                                   {"seconds", seconds},
                                   {"seconds_per_invalid_frame", per},
-                                  {"threads", st->threads == 0 ? parallel::threads() : st->threads},
+                                  {"threads", p.threads},
                                   {"step", st->simple ? "simple" : "priority"},
                                   {"joints", joints},
                                   {"output", st->output},
@@ -172,7 +171,7 @@ void register_project(CLI::App& app, GlobalOptions& g) {
         std::printf("  %s: over %lld invalid frame(s) moved by %.2f° on average, %.2f° at most\n", p.joints[k].c_str(), static_cast<long long>(count[k]),
                     count[k] > 0 ? sum[k] / static_cast<double>(count[k]) * kDeg : 0.0, largest[k] * kDeg);
       }
-      std::printf("%.3f s (%.2f µs per invalid frame, %u thread(s)); wrote %s and %s\n", seconds, per * 1e6, st->threads == 0 ? parallel::threads() : st->threads,
+      std::printf("%.3f s (%.2f µs per invalid frame, %u thread(s)); wrote %s and %s\n", seconds, per * 1e6, p.threads,
                   st->output.c_str(), moved_file.c_str());
     }
   });

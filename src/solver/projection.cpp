@@ -181,8 +181,9 @@ struct Projector::Impl {
         keyframe_centres[j][static_cast<std::size_t>(&k - c.keyframes().data())]->nearest(start, 4 * want, candidates);
         keep_valid(candidates, nullptr);
       }
-      // The joint's own centres are inside its own field; a coupled child's must satisfy the
-      // conditioned limit too: search wider, then everything.
+      // The joint's own centres are inside its own field (but those the index moved onto the
+      // rotations); a coupled child's must satisfy the conditioned limit too: search wider, then
+      // everything.
       for (std::size_t k : {want, 8 * want + 24, index.size()}) {
         if (!candidates.empty()) break;
         index.nearest(start, k, candidates, known != nullptr ? &found : nullptr);
@@ -213,18 +214,18 @@ struct Projector::Impl {
       const double length = distance(start, c);
       const Geodesic g(start, c);
       double hi = 1.0;
-      int steps = coarse;
-      // Once a crossing is known, a later candidate can only win before the best distance: its
-      // geodesic is probed there first. Invalid there, it is passed over (one check instead of
-      // the halvings its coarse pass would take to reach that distance); valid, its pass
-      // bisects the part before it only.
-      if (best < length && coarse > 1) {
+      // Once a crossing is known, a later candidate is chosen only for a crossing before the best
+      // distance, so its geodesic is probed there first. Invalid there, it is passed over: one
+      // check instead of the halvings its coarse pass would take to reach that distance. This is
+      // not exact: where the geodesic leaves and re-enters the set, a crossing before that
+      // distance is lost (the coarse pass would have found it only where its halvings happened
+      // to land). Valid there, its coarse pass bisects the part before it, with all its steps.
+      if (best < length) {
         const double t = best / length;
         if (!valid_at(g.at(t))) continue;
         hi = t;
-        --steps;
       }
-      const auto bracket = bisect(g, 0.0, hi, steps, length, best);
+      const auto bracket = bisect(g, 0.0, hi, coarse, length, best);
       const double d = bracket.second * length;
       if (d < best && bracket.first * length < best) {
         best = d;
@@ -539,8 +540,10 @@ std::vector<std::size_t> locality_order(const io::PoseTable& table, const std::v
     const auto k = static_cast<std::size_t>(std::countr_zero(mask[f]));
     const io::PoseColumn& col = table.joints[cols[k]];
     const JointPose pose = limits::pose_at(col, static_cast<Eigen::Index>(f));
-    Eigen::Vector3d x = pose.point();
-    if (col.dof != 3) {
+    // A pose that is not one (zero or not finite) goes first; its projection reports it.
+    const bool finite = col.dof == 3 ? pose.rotation.coeffs().allFinite() && pose.rotation.norm() > 1e-12 : pose.angles.head(col.dof).allFinite();
+    Eigen::Vector3d x = finite ? pose.point() : Eigen::Vector3d::Constant(-1.0);
+    if (finite && col.dof != 3) {
       for (int a = 0; a < col.dof; ++a) x[a] = wrap_angle(x[a]) / std::numbers::pi;
     }
     std::uint32_t cell[3];
@@ -600,6 +603,8 @@ TableProjection project_table(const limits::JointLimitModel& model, const io::Po
     }
   }
   const std::vector<std::size_t> order = locality_order(table, cols, mask);
+  constexpr std::size_t kChunk = 64;
+  out.threads = parallel::workers(order.size(), kChunk, threads);
   parallel::parallel_for(order.size(), [&](std::size_t begin, std::size_t end) {
     std::vector<JointPose> poses;
     std::vector<std::size_t> which;
@@ -614,26 +619,26 @@ TableProjection project_table(const limits::JointLimitModel& model, const io::Po
         which.push_back(k);
       }
       FrameProjection p = projectors.at(m)->project(poses);
-      for (std::size_t i = 0; i < which.size(); ++i) {
-        const std::size_t k = which[i];
+      for (std::size_t w = 0; w < which.size(); ++w) {
+        const std::size_t k = which[w];
         io::PoseColumn& col = out.table.joints[cols[k]];
         const auto fi = static_cast<Eigen::Index>(f);
         if (!p.was_valid) {
           if (col.dof == 3) {
-            Eigen::Quaterniond q = p.poses[i].rotation;
+            Eigen::Quaterniond q = p.poses[w].rotation;
             // Keep the input's sign convention (q and −q are one rotation).
             if (q.dot(table.joints[cols[k]].quaternion(fi)) < 0.0) q.coeffs() = -q.coeffs();
             col.values.col(fi) = rotation::to_wxyz(q);
           } else {
-            col.values.col(fi) = p.poses[i].angles.head(col.dof);
+            col.values.col(fi) = p.poses[w].angles.head(col.dof);
           }
         }
-        out.moved(static_cast<Eigen::Index>(k), fi) = p.moved[i];
+        out.moved(static_cast<Eigen::Index>(k), fi) = p.moved[w];
       }
       p.poses.clear();
       out.frames[f] = std::move(p);
     }
-  }, 64, threads);
+  }, kChunk, threads);
   return out;
 }
 

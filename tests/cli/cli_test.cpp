@@ -15,6 +15,7 @@
 #include <iostream>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -730,12 +731,17 @@ TEST_F(CliTest, ProjectMakesEveryFrameValidKeepsValidOnesAndReportsTheMoves) {
   EXPECT_EQ(chest[2], "1");
   EXPECT_GT(std::stod(chest[7]) + std::stod(chest[8]), 0.0);
   EXPECT_LT(std::stod(chest[8]), 90.0);
-  // One thread gives the same files, byte for byte.
-  const std::string one = path("one.csv");
-  const json j1 = parse_object(ok({"project", "--model", model, table, "-o", one, "--json", "--threads", "1"}));
-  EXPECT_EQ(j1.at("threads").get<int>(), 1);
-  EXPECT_EQ(slurp(one), slurp(out));
-  EXPECT_EQ(slurp(path("one.moved.csv")), slurp(path("out.moved.csv")));
+  // The threads used: one per 64 frames, at most the hardware's (302 frames: up to 4). One
+  // thread, or more than the hardware has, gives the same files, byte for byte.
+  const unsigned hw = std::max(1U, std::thread::hardware_concurrency());
+  EXPECT_EQ(j.at("threads").get<unsigned>(), std::min(hw, 4U));
+  for (const char* threads : {"1", "64"}) {
+    const std::string other = path(std::string("threads") + threads + ".csv");
+    const json jt = parse_object(ok({"project", "--model", model, table, "-o", other, "--json", "--threads", threads}));
+    EXPECT_EQ(jt.at("threads").get<unsigned>(), std::string(threads) == "1" ? 1U : std::min(hw, 4U));
+    EXPECT_EQ(slurp(other), slurp(out)) << threads;
+    EXPECT_EQ(slurp(path(std::string("threads") + threads + ".moved.csv")), slurp(path("out.moved.csv"))) << threads;
+  }
 }
 
 TEST_F(CliTest, ProjectBadInputFailsAndWritesNothing) {

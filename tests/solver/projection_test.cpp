@@ -568,4 +568,20 @@ TEST(Projection, TablesGiveEachFrameItsOwnResultWhateverTheOrder) {
     }
     EXPECT_GT(invalid, 250);
   }
+  // A pose that is not one (zero, or known but not finite: NaN in qw alone means unknown) is
+  // reported naming its joint, as a frame's projection reports it, whatever the table's order.
+  for (const bool zero : {true, false}) {
+    jl::io::PoseTable b = t;
+    if (zero) {
+      b.joints[0].values.col(5).setZero();
+    } else {
+      b.joints[0].values(2, 5) = std::nan("");
+    }
+    try {
+      (void)jl::solver::project_table(arm_model(), b);
+      ADD_FAILURE() << "no error for " << (zero ? "a zero quaternion" : "a NaN component");
+    } catch (const jl::InvalidInputError& e) {
+      EXPECT_NE(std::string(e.what()).find("'shoulder'"), std::string::npos) << e.what();
+    }
+  }
 }

@@ -129,10 +129,11 @@ struct TableProjection {
   /// joints × frames radians moved; NaN where the joint is unknown in the frame.
   Eigen::MatrixXd moved;
   std::vector<FrameProjection> frames;  ///< poses cleared (they are in `table`)
+  unsigned threads = 1;                 ///< threads the frames were projected on
 };
 
-/// Projects every frame of a table (frames in parallel, core/parallel.hpp, on up to `threads`
-/// threads; 0: every hardware thread). A frame's unknown joints stay unknown and are left out of
+/// Projects every frame of a table (frames in parallel, core/parallel.hpp: on the hardware
+/// threads, at most `threads` when it is not 0, one per 64 frames). A frame's unknown joints stay unknown and are left out of
 /// its projection; their coupled children are then constrained by their own limit only.
 /// The frames are projected in an order that keeps consecutive ones near each other in the
 /// joint space (a Morton curve over the first known joint's field coordinates), so that a table
