@@ -65,10 +65,23 @@ class CentreIndex {
   [[nodiscard]] bool empty() const { return tree4_ == nullptr && tree2_ == nullptr; }
   [[nodiscard]] std::size_t size() const { return cloud_.kdtree_get_point_count(); }
 
-  // Up to k nearest centres to a pose, as poses of the joint; with `indices`, their indices too
-  // (those of centre(i)).
-  void nearest(const limits::JointPose& p, std::size_t k, std::vector<limits::JointPose>& out,
-               std::vector<std::size_t>* indices = nullptr) const {
+  // Up to k nearest centres to a pose, as poses of the joint.
+  void nearest(const limits::JointPose& p, std::size_t k, std::vector<limits::JointPose>& out) const { search(p, k, out, nullptr); }
+  // The same, and their indices (out[r] is centre(indices[r])).
+  void nearest(const limits::JointPose& p, std::size_t k, std::vector<limits::JointPose>& out, std::vector<std::size_t>& indices) const {
+    search(p, k, out, &indices);
+  }
+
+  [[nodiscard]] limits::JointPose centre(std::size_t i, int dof) const {
+    const double* c = cloud_.data.data() + i * static_cast<std::size_t>(cloud_.dims);
+    if (cloud_.dims == 4) return limits::JointPose::of_rotation(rotation::from_wxyz(c[0], c[1], c[2], c[3]));
+    limits::JointPose p = limits::JointPose::of_angles(c[0], c[1]);
+    p.dof = dof;
+    return p;
+  }
+
+ private:
+  void search(const limits::JointPose& p, std::size_t k, std::vector<limits::JointPose>& out, std::vector<std::size_t>* indices) const {
     out.clear();
     if (indices != nullptr) indices->clear();
     if (empty() || k == 0) return;
@@ -153,15 +166,6 @@ class CentreIndex {
     finish(found, p.dof, out, indices);
   }
 
-  [[nodiscard]] limits::JointPose centre(std::size_t i, int dof) const {
-    const double* c = cloud_.data.data() + i * static_cast<std::size_t>(cloud_.dims);
-    if (cloud_.dims == 4) return limits::JointPose::of_rotation(rotation::from_wxyz(c[0], c[1], c[2], c[3]));
-    limits::JointPose p = limits::JointPose::of_angles(c[0], c[1]);
-    p.dof = dof;
-    return p;
-  }
-
- private:
   struct Found {
     double d2;
     std::size_t index;

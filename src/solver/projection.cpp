@@ -2,12 +2,12 @@
 
 #include <algorithm>
 #include <bit>
-#include <utility>
 #include <cmath>
 #include <limits>
 #include <map>
 #include <numbers>
 #include <optional>
+#include <utility>
 
 #include "centre_index.hpp"
 #include "jointlimits/core/error.hpp"
@@ -186,7 +186,11 @@ struct Projector::Impl {
       // everything.
       for (std::size_t k : {want, 8 * want + 24, index.size()}) {
         if (!candidates.empty()) break;
-        index.nearest(start, k, candidates, known != nullptr ? &found : nullptr);
+        if (known != nullptr) {
+          index.nearest(start, k, candidates, found);
+        } else {
+          index.nearest(start, k, candidates);
+        }
         keep_valid(candidates, known);
         if (k >= index.size()) break;
       }

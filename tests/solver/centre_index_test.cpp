@@ -48,9 +48,18 @@ void expect_nearest(const CentreIndex& index, const JointPose& query, std::size_
   std::vector<double> all;
   for (const Centre& c : centres) all.push_back(distance2(c));
   const std::vector<double> want = smallest(all, k);
-  std::vector<JointPose> got;
+  std::vector<JointPose> got, again;
+  std::vector<std::size_t> indices;
   index.nearest(query, k, got);
   ASSERT_EQ(got.size(), want.size()) << "k = " << k;
+  // The overload with indices gives the same centres, each centre(index).
+  index.nearest(query, k, again, indices);
+  ASSERT_EQ(again.size(), got.size());
+  ASSERT_EQ(indices.size(), got.size());
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    EXPECT_EQ(of(again[i]), of(got[i])) << "rank " << i;
+    EXPECT_EQ(of(index.centre(indices[i], query.dof)), of(got[i])) << "rank " << i;
+  }
   double previous = -1.0;
   for (std::size_t i = 0; i < got.size(); ++i) {
     const Centre c = of(got[i]);
