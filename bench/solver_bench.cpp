@@ -21,9 +21,11 @@ namespace jl = jointlimits;
 
 namespace {
 
-std::vector<std::vector<jl::limits::JointPose>> uniform_arm_poses(std::size_t n, std::uint64_t seed) {
+using ArmPoses = std::vector<std::vector<jl::limits::JointPose>>;
+
+ArmPoses uniform_arm_poses(std::size_t n, std::uint64_t seed) {
   std::mt19937_64 rng(seed);
-  std::vector<std::vector<jl::limits::JointPose>> out;
+  ArmPoses out;
   for (std::size_t i = 0; i < n; ++i) {
     out.push_back({jl::limits::JointPose::of_rotation(jl::random::uniform_rotation(rng)),
                    jl::limits::JointPose::of_angles(jl::random::uniform(rng, -std::numbers::pi, std::numbers::pi),
@@ -32,7 +34,37 @@ std::vector<std::vector<jl::limits::JointPose>> uniform_arm_poses(std::size_t n,
   return out;
 }
 
-using ArmPoses = std::vector<std::vector<jl::limits::JointPose>>;
+// The 10,000 uniform poses, drawn once.
+const ArmPoses& uniform_poses() {
+  static const ArmPoses poses = uniform_arm_poses(10000, 42);
+  return poses;
+}
+
+// The counters every projection benchmark reports, over the invalid poses of one pass.
+struct Tally {
+  std::int64_t invalid = 0, made = 0, iterations = 0, converged = 0;
+  double moved = 0.0, largest = 0.0;
+  void add(const jl::solver::FrameProjection& r, double m) {
+    ++invalid;
+    made += r.made_valid ? 1 : 0;
+    iterations += r.iterations;
+    converged += r.outcome == jl::solver::Outcome::kConverged ? 1 : 0;
+    moved += m;
+    largest = std::max(largest, m);
+  }
+  // Time per projected (invalid) pose; the valid ones (a check each) are included in the time.
+  void report(benchmark::State& state) const {
+    constexpr double kDeg = 180.0 / std::numbers::pi;
+    const auto n = static_cast<double>(invalid);
+    state.counters["invalid"] = n;
+    state.counters["made_valid_fraction"] = invalid > 0 ? static_cast<double>(made) / n : 1.0;
+    state.counters["mean_iterations"] = invalid > 0 ? static_cast<double>(iterations) / n : 0.0;
+    state.counters["converged_fraction"] = invalid > 0 ? static_cast<double>(converged) / n : 1.0;
+    state.counters["mean_moved_deg"] = invalid > 0 ? moved / n * kDeg : 0.0;
+    state.counters["max_moved_deg"] = largest * kDeg;
+    state.SetItemsProcessed(state.iterations() * invalid);
+  }
+};
 
 // Projects `poses` in turn (or the first `first` of them, `repeats` times over), each `each`
 // times in a row; reports per invalid pose (all its `each` projections).
@@ -45,42 +77,24 @@ void project_each(benchmark::State& state, const jl::limits::JointLimitModel& mo
   params.refine = refine;
   params.seed_candidates = seed_candidates;
   const jl::solver::Projector proj(model, {"shoulder", "elbow"}, params);
-  std::int64_t invalid = 0, made = 0, iterations = 0, converged = 0;
-  double moved = 0.0, largest = 0.0;
+  Tally tally;
   for (auto _ : state) {
-    invalid = made = iterations = converged = 0;
-    moved = largest = 0.0;
+    tally = {};
     for (int rep = 0; rep < repeats; ++rep) {
       for (std::size_t i = 0; i < first; ++i) {
         for (int k = 1; k < each; ++k) benchmark::DoNotOptimize(proj.project(poses[i]));
         const auto r = proj.project(poses[i]);
-        if (r.was_valid) continue;
-        ++invalid;
-        made += r.made_valid ? 1 : 0;
-        iterations += r.iterations;
-        converged += r.outcome == jl::solver::Outcome::kConverged ? 1 : 0;
-        const double m = std::hypot(r.moved[0], r.moved[1]);
-        moved += m;
-        largest = std::max(largest, m);
+        if (!r.was_valid) tally.add(r, std::hypot(r.moved[0], r.moved[1]));
       }
     }
   }
-  constexpr double kDeg = 180.0 / std::numbers::pi;
-  state.counters["invalid"] = static_cast<double>(invalid);
-  state.counters["made_valid_fraction"] = invalid > 0 ? static_cast<double>(made) / static_cast<double>(invalid) : 1.0;
-  state.counters["mean_iterations"] = invalid > 0 ? static_cast<double>(iterations) / static_cast<double>(invalid) : 0.0;
-  state.counters["converged_fraction"] = invalid > 0 ? static_cast<double>(converged) / static_cast<double>(invalid) : 1.0;
-  state.counters["mean_moved_deg"] = invalid > 0 ? moved / static_cast<double>(invalid) * kDeg : 0.0;
-  state.counters["max_moved_deg"] = largest * kDeg;
-  // Time per projected (invalid) pose; the valid ones (a check each) are included in the time.
-  state.SetItemsProcessed(state.iterations() * invalid);
+  tally.report(state);
 }
 
 // The 10,000 uniform poses.
 void project_all(benchmark::State& state, const jl::limits::JointLimitModel& model, jl::solver::StepRule rule, bool refine,
                  std::size_t first = 10000, int repeats = 1, int seed_candidates = jl::solver::ProjectionParams{}.seed_candidates) {
-  static const ArmPoses poses = uniform_arm_poses(10000, 42);
-  project_each(state, model, poses, rule, refine, first, repeats, seed_candidates);
+  project_each(state, model, uniform_poses(), rule, refine, first, repeats, seed_candidates);
 }
 
 const jl::limits::JointLimitModel& synthetic_model() {
@@ -104,8 +118,7 @@ void BM_ProjectUniformSyntheticCacheResident(benchmark::State& state) {
 // Each pose projected twice in a row: the second projection finds the model data it reads in the
 // caches, so (this − BM_ProjectUniformSynthetic) is a warm projection's cost, on the same work.
 void BM_ProjectUniformSyntheticTwice(benchmark::State& state) {
-  static const ArmPoses poses = uniform_arm_poses(10000, 42);
-  project_each(state, synthetic_model(), poses, jl::solver::StepRule::kPriority, true, poses.size(), 1,
+  project_each(state, synthetic_model(), uniform_poses(), jl::solver::StepRule::kPriority, true, uniform_poses().size(), 1,
                jl::solver::ProjectionParams{}.seed_candidates, 2);
 }
 void BM_ProjectUniformSyntheticSimpleStep(benchmark::State& state) {
@@ -141,9 +154,6 @@ void BM_ProjectNearSynthetic(benchmark::State& state) {
   project_each(state, synthetic_model(), poses, jl::solver::StepRule::kPriority, true, poses.size());
 }
 
-// A model from a file, e.g. one learned from UI-PRMD (docs/solver.md), with the default 4 seed
-// candidates and with 2 and 1:
-//   JOINTLIMITS_BENCH_MODEL=uiprmd.json jointlimits_bench --benchmark_filter=ProjectUniformModelFile
 // The model of JOINTLIMITS_BENCH_MODEL, or nullptr after marking the benchmark skipped.
 const jl::limits::JointLimitModel* model_file(benchmark::State& state) {
   const char* path = std::getenv("JOINTLIMITS_BENCH_MODEL");
@@ -167,6 +177,9 @@ const jl::limits::JointLimitModel* model_file(benchmark::State& state) {
   return &model;
 }
 
+// A model from a file, e.g. one learned from UI-PRMD (docs/solver.md), with the default 4 seed
+// candidates and with 2 and 1:
+//   JOINTLIMITS_BENCH_MODEL=uiprmd.json jointlimits_bench --benchmark_filter=ProjectUniformModelFile
 void BM_ProjectUniformModelFile(benchmark::State& state) {
   if (const jl::limits::JointLimitModel* model = model_file(state)) {
     project_all(state, *model, jl::solver::StepRule::kPriority, true, 10000, 1, static_cast<int>(state.range(0)));
@@ -178,7 +191,7 @@ void BM_ProjectUniformModelFile(benchmark::State& state) {
 // consecutive ones near each other (each frame's result is the one it gets alone).
 void project_table_all(benchmark::State& state, const jl::limits::JointLimitModel& model) {
   static const jl::io::PoseTable table = [] {
-    const auto poses = uniform_arm_poses(10000, 42);
+    const ArmPoses& poses = uniform_poses();
     jl::io::PoseTable t;
     jl::io::PoseColumn shoulder{"shoulder", 3, Eigen::MatrixXd(4, 10000), 0};
     jl::io::PoseColumn elbow{"elbow", 2, Eigen::MatrixXd(2, 10000), 0};
@@ -191,27 +204,16 @@ void project_table_all(benchmark::State& state, const jl::limits::JointLimitMode
     t.joints = {shoulder, elbow};
     return t;
   }();
-  std::int64_t invalid = 0, made = 0, iterations = 0;
-  double moved = 0.0;
+  Tally tally;
   for (auto _ : state) {
     const jl::solver::TableProjection p = jl::solver::project_table(model, table, {}, 1);
-    invalid = made = iterations = 0;
-    moved = 0.0;
+    tally = {};
     for (Eigen::Index f = 0; f < 10000; ++f) {
       const jl::solver::FrameProjection& r = p.frames[static_cast<std::size_t>(f)];
-      if (r.was_valid) continue;
-      ++invalid;
-      made += r.made_valid ? 1 : 0;
-      iterations += r.iterations;
-      moved += std::hypot(p.moved(0, f), p.moved(1, f));
+      if (!r.was_valid) tally.add(r, std::hypot(p.moved(0, f), p.moved(1, f)));
     }
   }
-  state.counters["invalid"] = static_cast<double>(invalid);
-  state.counters["made_valid_fraction"] = invalid > 0 ? static_cast<double>(made) / static_cast<double>(invalid) : 1.0;
-  state.counters["mean_iterations"] = invalid > 0 ? static_cast<double>(iterations) / static_cast<double>(invalid) : 0.0;
-  state.counters["mean_moved_deg"] = invalid > 0 ? moved / static_cast<double>(invalid) * 180.0 / std::numbers::pi : 0.0;
-  // Time per projected (invalid) pose; the valid ones and the table's bookkeeping included.
-  state.SetItemsProcessed(state.iterations() * invalid);
+  tally.report(state);  // the table's bookkeeping is in the time too
 }
 void BM_ProjectTableUniformSynthetic(benchmark::State& state) { project_table_all(state, synthetic_model()); }
 void BM_ProjectTableUniformModelFile(benchmark::State& state) {

@@ -79,13 +79,17 @@ class Geodesic {
   double theta_ = 0.0, sin_theta_ = 1.0;
 };
 
+// A rotation of non-zero norm with finite components, or finite angles.
+bool finite_pose(const JointPose& p, int dof) {
+  return dof == 3 ? p.rotation.coeffs().allFinite() && p.rotation.norm() > 1e-12 : p.angles.head(dof).allFinite();
+}
+
 void check_pose(const JointPose& p, int dof, const std::string& joint) {
   if (p.dof != dof) {
     throw InvalidInputError("projection: joint '" + joint + "' has " + std::to_string(dof) + " DOF; got a pose with " +
                             std::to_string(p.dof));
   }
-  const bool finite = dof == 3 ? p.rotation.coeffs().allFinite() && p.rotation.norm() > 1e-12 : p.angles.head(dof).allFinite();
-  if (!finite) throw InvalidInputError("projection: joint '" + joint + "' has a non-finite or zero pose");
+  if (!finite_pose(p, dof)) throw InvalidInputError("projection: joint '" + joint + "' has a non-finite or zero pose");
 }
 
 }  // namespace
@@ -545,7 +549,7 @@ std::vector<std::size_t> locality_order(const io::PoseTable& table, const std::v
     const io::PoseColumn& col = table.joints[cols[k]];
     const JointPose pose = limits::pose_at(col, static_cast<Eigen::Index>(f));
     // A pose that is not one (zero or not finite) goes first; its projection reports it.
-    const bool finite = col.dof == 3 ? pose.rotation.coeffs().allFinite() && pose.rotation.norm() > 1e-12 : pose.angles.head(col.dof).allFinite();
+    const bool finite = finite_pose(pose, col.dof);
     Eigen::Vector3d x = finite ? pose.point() : Eigen::Vector3d::Constant(-1.0);
     if (finite && col.dof != 3) {
       for (int a = 0; a < col.dof; ++a) x[a] = wrap_angle(x[a]) / std::numbers::pi;
