@@ -38,8 +38,8 @@ void register_project(CLI::App& app, GlobalOptions& g) {
     bool json = false;
     bool simple = false;
     bool no_refine = false;
-    int seeds = 4;
-    int iterations = 30;
+    int seeds = solver::ProjectionParams{}.seed_candidates;
+    int iterations = solver::ProjectionParams{}.solver.max_iterations;
     double min_progress = solver::ProjectionParams{}.min_progress;
     int halvings = solver::ProjectionParams{}.max_halvings;
     unsigned threads = 0;
@@ -55,8 +55,10 @@ void register_project(CLI::App& app, GlobalOptions& g) {
   cmd->add_flag("--json", st->json, "print the summary as one JSON object on stdout");
   cmd->add_flag("--simple-step", st->simple, "use the paper's two-level step J_C^+ C + (I - J_C^+ J_C) dθ0 instead of the recursive priority step");
   cmd->add_flag("--no-refine", st->no_refine, "return the seeds (nearest valid point towards the nearest primitive centres) without the solver");
-  cmd->add_option("--seeds", st->seeds, "primitive centres tried per invalid joint")->check(CLI::Range(1, 64));
-  cmd->add_option("--max-iterations", st->iterations, "solver iterations per frame")->check(CLI::Range(1, 1000));
+  cmd->add_option("--seeds", st->seeds, "primitive centres tried per invalid joint")->check(CLI::Range(1, 64))->capture_default_str();
+  cmd->add_option("--max-iterations", st->iterations, "solver iterations per frame (the library's default, as in the benchmarks)")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
   cmd->add_option("--min-progress", st->min_progress, "stop refining a frame when an iteration gains less than this (radians)")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();

@@ -21,6 +21,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/cli_support.hpp"
+#include "jointlimits/solver/projection.hpp"
 #include "jointlimits/testing/data.hpp"
 
 namespace fs = std::filesystem;
@@ -741,6 +742,23 @@ TEST_F(CliTest, ProjectMakesEveryFrameValidKeepsValidOnesAndReportsTheMoves) {
     EXPECT_EQ(jt.at("threads").get<unsigned>(), std::string(threads) == "1" ? 1U : std::min(hw, 4U));
     EXPECT_EQ(slurp(other), slurp(out)) << threads;
     EXPECT_EQ(slurp(path(std::string("threads") + threads + ".moved.csv")), slurp(path("out.moved.csv"))) << threads;
+  }
+}
+
+// The CLI's defaults are the library's (ProjectionParams), so that its figures and the
+// benchmarks' (which use the library's) describe the same projection.
+TEST_F(CliTest, ProjectDefaultsAreTheLibrarys) {
+  const Result r = ok({"project", "--help"});
+  const jointlimits::solver::ProjectionParams d;
+  const std::vector<std::pair<std::string, int>> flags = {
+      {"--max-iterations", d.solver.max_iterations}, {"--seeds", d.seed_candidates}, {"--max-halvings", d.max_halvings}};
+  for (const auto& [flag, value] : flags) {
+    const auto rows = lines_of(r.out);
+    const auto row = std::find_if(rows.begin(), rows.end(), [&](const std::string& l) { return contains(l, flag); });
+    ASSERT_NE(row, rows.end()) << flag << "\n" << describe(r);
+    std::string shown = "=";  // CLI11 prints a captured default as "=VALUE"
+    shown += std::to_string(value);
+    EXPECT_TRUE(row->ends_with(shown)) << flag << ": " << *row;
   }
 }
 
