@@ -104,6 +104,14 @@ double LimitTasks::margin(std::span<const limits::JointPose> poses, std::size_t 
   return std::min(own, conditioned) - limit_[j]->iso();
 }
 
+double LimitTasks::margin(std::span<const limits::JointPose> poses, std::size_t j, double floor) const {
+  const double iso = limit_[j]->iso();
+  const double own = limit_[j]->value(poses[j]);
+  if (parent_[j] < 0 || !(own - iso >= floor)) return own - iso;
+  const double conditioned = coupling_[j]->value(poses[static_cast<std::size_t>(parent_[j])], poses[j]);
+  return std::min(own, conditioned) - iso;
+}
+
 bool LimitTasks::valid(std::span<const limits::JointPose> poses, std::size_t j) const {
   // The own limit first: when it fails, the (costlier) conditioned one is not needed.
   const double iso = limit_[j]->iso();

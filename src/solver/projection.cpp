@@ -126,7 +126,8 @@ struct Projector::Impl {
   }
 
   // Moves joint j of `poses` to a valid pose near its current one (parents already valid).
-  // Returns false when no candidate was valid.
+  // True only when poses[j] is then valid (checked at that very pose); false when no candidate
+  // was valid.
   bool seed(std::vector<JointPose>& poses, std::size_t j) const {
     const JointPose start = poses[j];
     // A coupled joint moves alone here: its conditioned limit is made once, at the parent's pose.
@@ -340,13 +341,16 @@ struct Projector::Impl {
       return std::sqrt(s);
     };
     std::vector<double> slope(joints, 1.0);  // |∇g| per joint (its steepest row), field units per radian
-    // Merit and aliveness of a configuration; +inf when some joint is outside the support.
+    // Merit and aliveness of a configuration; +inf when some joint is outside the support. (A
+    // margin below (kAlive − 1)·iso decides that whatever its exact value, so a coupled joint's
+    // conditioned limit is read only when its own limit is above that: LimitTasks::margin's
+    // floor. Its own limit alone leaves the support in about a fifth of the trials.)
     auto merit = [&](const std::vector<JointPose>& p, bool& valid) {
       double violation = 0.0;
       valid = true;
       for (std::size_t j = 0; j < joints; ++j) {
-        const double g = tasks.margin(p, j);
         const double iso = tasks.limit(j).iso();
+        const double g = tasks.margin(p, j, (kAlive - 1.0) * iso);
         if (!(g + iso >= kAlive * iso)) {
           valid = false;  // F < kAlive · iso < iso (or not a number)
           return std::numeric_limits<double>::infinity();
@@ -496,12 +500,10 @@ FrameProjection Projector::project(std::span<const JointPose> poses) const {
   }
   FrameProjection out;
   out.moved.assign(input.size(), 0.0);
-  if (tasks.valid(input)) {
-    out.poses.assign(poses.begin(), poses.end());
-    out.was_valid = out.made_valid = true;
-    return out;
-  }
-  // Seeds, parents first.
+  // Seeds, parents first. A joint's validity depends on itself and its parent only, so each
+  // joint is checked once, after its parent has its final pose: with no joint seeded these are
+  // the checks of the input, and a successful seed leaves its joint valid (seed()), so the seeds
+  // are valid together exactly when every one of them succeeded.
   std::vector<JointPose> seed = input;
   bool seeded_all = true;
   for (std::size_t j : m.order) {
@@ -509,7 +511,12 @@ FrameProjection Projector::project(std::span<const JointPose> poses) const {
     out.seeded = true;
     seeded_all = m.seed(seed, j) && seeded_all;
   }
-  const bool seed_valid = seeded_all && tasks.valid(seed);
+  if (!out.seeded) {
+    out.poses.assign(poses.begin(), poses.end());
+    out.was_valid = out.made_valid = true;
+    return out;
+  }
+  const bool seed_valid = seeded_all;
   auto total = [&](const std::vector<JointPose>& p) {
     double s = 0.0;
     for (std::size_t j = 0; j < p.size(); ++j) s += distance(input[j], p[j]);

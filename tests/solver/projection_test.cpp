@@ -74,6 +74,39 @@ TEST(LimitTasks, LevelsFollowTheHierarchyAndTheLayoutIsContiguous) {
   EXPECT_THROW(jl::solver::LimitTasks(arm_model(), {}), jl::InvalidInputError);
 }
 
+// margin(poses, j, floor): the margin itself wherever it is at least the floor; below it, a value
+// below the floor (the own limit's g when that alone is below, the conditioned limit unread).
+TEST(LimitTasks, AMarginWithAFloorIsTheMarginAboveItAndBelowItOtherwise) {
+  const jl::solver::LimitTasks t(arm_model(), kArm);
+  std::mt19937_64 rng(11);
+  const double iso = t.limit(1).iso();
+  int above = 0, below = 0, own_below = 0;
+  for (int i = 0; i < 3000; ++i) {
+    const std::vector<JointPose> p = random_arm(rng);
+    for (std::size_t j = 0; j < 2; ++j) {
+      const double m = t.margin(p, j);
+      for (const double floor : {-0.4 * iso, 0.0, -iso}) {
+        const double f = t.margin(p, j, floor);
+        if (m >= floor) {
+          EXPECT_EQ(f, m) << i << " " << j << " " << floor;  // bit for bit
+          ++above;
+        } else {
+          EXPECT_LT(f, floor) << i << " " << j;
+          EXPECT_LE(m, f) << i << " " << j;
+          ++below;
+          if (j == 1 && t.limit(1).value(p[1]) - iso < floor) {
+            EXPECT_EQ(f, t.limit(1).value(p[1]) - iso);
+            ++own_below;
+          }
+        }
+      }
+    }
+  }
+  EXPECT_GT(above, 1000);
+  EXPECT_GT(below, 1000);
+  EXPECT_GT(own_below, 100);
+}
+
 TEST(LimitTasks, JacobiansMatchFiniteDifferencesOnTheManifold) {
   const jl::solver::LimitTasks t(arm_model(), kArm);
   const jl::synthetic::SyntheticArm arm;

@@ -60,6 +60,9 @@ class LimitTasks {
   /// The smallest g = F − iso over joint j's rows (own, and conditioned when its parent is
   /// solved too) at `poses`: the joint is valid when it is ≥ 0.
   [[nodiscard]] double margin(std::span<const limits::JointPose> poses, std::size_t j) const;
+  /// margin(poses, j) where it is ≥ `floor`; below, some value < floor (≤ the margin): when the
+  /// own limit alone is below `floor`, its g, without evaluating the conditioned limit.
+  [[nodiscard]] double margin(std::span<const limits::JointPose> poses, std::size_t j, double floor) const;
   /// margin(poses, j) ≥ 0, evaluating the conditioned limit only when the own limit holds.
   [[nodiscard]] bool valid(std::span<const limits::JointPose> poses, std::size_t j) const;
   /// Every joint valid.
