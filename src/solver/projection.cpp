@@ -248,8 +248,11 @@ struct Projector::Impl {
       const auto bracket = bisect(g, best_bracket.first, best_bracket.second, params.bisection_steps - coarse, best_length,
                                   std::numeric_limits<double>::infinity());
       chosen = g.at(bracket.second);
-      if (!valid_at(chosen)) {
-        chosen = *best_c;  // round-off at the crossing: the candidate itself is valid
+      // A bracket end below 1 is a point of this geodesic found valid (the probe's or a
+      // bisection step's, the same pose bit for bit). The end at 1 was checked only as the
+      // candidate itself, which g.at(1) can miss by round-off.
+      if (!(bracket.second < 1.0) && !valid_at(chosen)) {
+        chosen = *best_c;  // the candidate itself is valid
         if (!valid_at(chosen)) best = std::numeric_limits<double>::infinity();
       }
     }
@@ -308,13 +311,14 @@ struct Projector::Impl {
   // within the target of the boundary) is pushed to it, in the null space of the levels above
   // it, by the damped least-norm change. Up to kPullBacks linearised corrections, none longer
   // than max_step. True when the corrected poses are valid (they are then in `poses`);
-  // otherwise `poses` is left as it was.
-  bool pull_back(std::vector<JointPose>& poses, std::vector<Task>& levels) const {
+  // otherwise `poses` is left as it was. `linearised`: `levels` already holds the limit levels
+  // at `poses` (the refinement's last linearisation, when no step followed it).
+  bool pull_back(std::vector<JointPose>& poses, std::vector<Task>& levels, bool linearised) const {
     constexpr int kPullBacks = 2;
     const int n = tasks.dof();
     std::vector<JointPose> trial = poses;
     for (int k = 0; k < kPullBacks; ++k) {
-      tasks.linearise(trial, levels);
+      if (k > 0 || !linearised) tasks.linearise(trial, levels);
       levels.resize(static_cast<std::size_t>(tasks.levels()));
       const StepResult step = solver::priority_step(levels, n, params.solver);
       if (step.delta.size() != n || !step.delta.allFinite() || step.delta.norm() > params.solver.max_step) return false;
@@ -371,8 +375,10 @@ struct Projector::Impl {
     double current = merit(poses, valid);
     bool best_is_valid = valid;
     double scale = 1.0;
+    bool linearised = false;  // levels hold the linearisation at poses
     for (int it = 0; it < sp.max_iterations; ++it) {
       linearise(poses, input, levels);
+      linearised = true;
       // Slopes of the joints' rows at the current iterate.
       for (std::size_t l = 0; l + 1 < levels.size(); ++l) {
         for (Eigen::Index r = 0; r < levels[l].jacobian.rows(); ++r) {
@@ -404,6 +410,7 @@ struct Projector::Impl {
         const double m = merit(trial, trial_valid);
         if (m < current) {
           poses.swap(trial);
+          linearised = false;
           progress = current - m;
           current = m;
           valid = trial_valid;
@@ -418,7 +425,7 @@ struct Projector::Impl {
       }
       ++out.iterations;
       if (valid) {
-        const double d = distance_to_input(poses);
+        const double d = current;  // a valid iterate's merit is its distance (no penalty term)
         if (d < best_valid_distance || !best_is_valid) {
           best_valid_distance = d;
           best_valid = poses;
@@ -432,7 +439,7 @@ struct Projector::Impl {
     }
     out.valid = valid;  // of the last accepted iterate (merit's margins: the rule of tasks.valid)
     if (!out.valid) {
-      out.valid = out.pulled_back = pull_back(poses, levels);
+      out.valid = out.pulled_back = pull_back(poses, levels, linearised);
       // The pulled-back pose lies next to the last iterate, which can be farther from the input
       // than the best valid iterate met on the way.
       if (out.pulled_back && best_is_valid && distance_to_input(poses) > best_valid_distance) {
