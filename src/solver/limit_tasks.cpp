@@ -104,10 +104,12 @@ double LimitTasks::margin(std::span<const limits::JointPose> poses, std::size_t 
   return std::min(own, conditioned) - limit_[j]->iso();
 }
 
-double LimitTasks::margin(std::span<const limits::JointPose> poses, std::size_t j, double floor) const {
+double LimitTasks::margin(std::span<const limits::JointPose> poses, std::size_t j, double alive) const {
   const double iso = limit_[j]->iso();
   const double own = limit_[j]->value(poses[j]);
-  if (parent_[j] < 0 || !(own - iso >= floor)) return own - iso;
+  // min(own, c) − iso ≤ own − iso, and rounding keeps the order: when (own − iso) + iso fails the
+  // test, so does the margin's.
+  if (parent_[j] < 0 || !((own - iso) + iso >= alive)) return own - iso;
   const double conditioned = coupling_[j]->value(poses[static_cast<std::size_t>(parent_[j])], poses[j]);
   return std::min(own, conditioned) - iso;
 }

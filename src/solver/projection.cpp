@@ -346,15 +346,15 @@ struct Projector::Impl {
     };
     std::vector<double> slope(joints, 1.0);  // |∇g| per joint (its steepest row), field units per radian
     // Merit and aliveness of a configuration; +inf when some joint is outside the support. (A
-    // margin below (kAlive − 1)·iso decides that whatever its exact value, so a coupled joint's
-    // conditioned limit is read only when its own limit is above that: LimitTasks::margin's
-    // floor. Its own limit alone leaves the support in about a fifth of the trials.)
+    // coupled joint's conditioned limit is read only when its own limit alone passes the
+    // support test, LimitTasks::margin with `alive`: the elbow's own field alone leaves the
+    // support in about a fifth of the trials.)
     auto merit = [&](const std::vector<JointPose>& p, bool& valid) {
       double violation = 0.0;
       valid = true;
       for (std::size_t j = 0; j < joints; ++j) {
         const double iso = tasks.limit(j).iso();
-        const double g = tasks.margin(p, j, (kAlive - 1.0) * iso);
+        const double g = tasks.margin(p, j, kAlive * iso);
         if (!(g + iso >= kAlive * iso)) {
           valid = false;  // F < kAlive · iso < iso (or not a number)
           return std::numeric_limits<double>::infinity();
@@ -512,18 +512,17 @@ FrameProjection Projector::project(std::span<const JointPose> poses) const {
   // the checks of the input, and a successful seed leaves its joint valid (seed()), so the seeds
   // are valid together exactly when every one of them succeeded.
   std::vector<JointPose> seed = input;
-  bool seeded_all = true;
+  bool seed_valid = true;
   for (std::size_t j : m.order) {
     if (tasks.valid(seed, j)) continue;
     out.seeded = true;
-    seeded_all = m.seed(seed, j) && seeded_all;
+    seed_valid = m.seed(seed, j) && seed_valid;
   }
   if (!out.seeded) {
     out.poses.assign(poses.begin(), poses.end());
     out.was_valid = out.made_valid = true;
     return out;
   }
-  const bool seed_valid = seeded_all;
   auto total = [&](const std::vector<JointPose>& p) {
     double s = 0.0;
     for (std::size_t j = 0; j < p.size(); ++j) s += distance(input[j], p[j]);

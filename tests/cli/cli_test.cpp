@@ -752,8 +752,8 @@ TEST_F(CliTest, ProjectDefaultsAreTheLibrarys) {
   const jointlimits::solver::ProjectionParams d;
   const std::vector<std::pair<std::string, int>> flags = {
       {"--max-iterations", d.solver.max_iterations}, {"--seeds", d.seed_candidates}, {"--max-halvings", d.max_halvings}};
+  const auto rows = lines_of(r.out);
   for (const auto& [flag, value] : flags) {
-    const auto rows = lines_of(r.out);
     const auto row = std::find_if(rows.begin(), rows.end(), [&](const std::string& l) { return contains(l, flag); });
     ASSERT_NE(row, rows.end()) << flag << "\n" << describe(r);
     std::string shown = "=";  // CLI11 prints a captured default as "=VALUE"

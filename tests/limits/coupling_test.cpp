@@ -364,8 +364,12 @@ TEST(Coupling, ConditionedLimitAtAParentPoseEqualsTheCoupledValueBitForBit) {
   int blended = 0;
   for (int i = 0; i < 200; ++i) {
     const auto p = arm.sample_valid(rng);
-    // Valid shoulders (inside the lattice, often between keyframes) and random ones (clamped).
-    const JointPose s = JointPose::of_rotation(i % 4 ? p.shoulder : jl::testing::random_rotation(rng));
+    // Valid shoulders (inside the lattice, often between keyframes) and random ones (clamped);
+    // every other one off unit length by rounding, as a search's interpolated poses are (a
+    // quaternion normalised twice can differ in its last bits from one normalised once).
+    Eigen::Quaterniond q = i % 4 ? p.shoulder : jl::testing::random_rotation(rng);
+    if (i % 2) q = q.slerp(0.37, jl::testing::random_rotation(rng).slerp(0.99, q));
+    const JointPose s = JointPose::of_rotation(q);
     const jl::limits::ConditionedLimit at = c.at(s);
     blended += at.keyframes() > 1 ? 1 : 0;
     EXPECT_EQ(at.keyframes(), c.evaluate(s, JointPose::of_angles(p.elbow[0], p.elbow[1])).keyframes);

@@ -74,37 +74,35 @@ TEST(LimitTasks, LevelsFollowTheHierarchyAndTheLayoutIsContiguous) {
   EXPECT_THROW(jl::solver::LimitTasks(arm_model(), {}), jl::InvalidInputError);
 }
 
-// margin(poses, j, floor): the margin itself wherever it is at least the floor; below it, a value
-// below the floor (the own limit's g when that alone is below, the conditioned limit unread).
-TEST(LimitTasks, AMarginWithAFloorIsTheMarginAboveItAndBelowItOtherwise) {
+// margin(poses, j, alive): the margin itself wherever the own limit passes the test g + iso ≥
+// alive; otherwise the own limit's g, the conditioned limit unread. Either way the test on the
+// result decides as the test on the margin does (the refinement's merit relies on it).
+TEST(LimitTasks, AMarginForASupportTestDecidesAsTheMarginDoes) {
   const jl::solver::LimitTasks t(arm_model(), kArm);
   std::mt19937_64 rng(11);
   const double iso = t.limit(1).iso();
-  int above = 0, below = 0, own_below = 0;
+  int exact = 0, own_only = 0;
   for (int i = 0; i < 3000; ++i) {
     const std::vector<JointPose> p = random_arm(rng);
     for (std::size_t j = 0; j < 2; ++j) {
       const double m = t.margin(p, j);
-      for (const double floor : {-0.4 * iso, 0.0, -iso}) {
-        const double f = t.margin(p, j, floor);
-        if (m >= floor) {
-          EXPECT_EQ(f, m) << i << " " << j << " " << floor;  // bit for bit
-          ++above;
+      const double own = t.limit(j).value(p[j]) - iso;
+      for (const double alive : {0.6 * iso, iso, 0.0}) {
+        const double f = t.margin(p, j, alive);
+        EXPECT_EQ(f + iso >= alive, m + iso >= alive) << i << " " << j << " " << alive;
+        if (j == 0 || own + iso >= alive) {
+          EXPECT_EQ(f, m) << i << " " << j << " " << alive;  // bit for bit
+          ++exact;
         } else {
-          EXPECT_LT(f, floor) << i << " " << j;
-          EXPECT_LE(m, f) << i << " " << j;
-          ++below;
-          if (j == 1 && t.limit(1).value(p[1]) - iso < floor) {
-            EXPECT_EQ(f, t.limit(1).value(p[1]) - iso);
-            ++own_below;
-          }
+          EXPECT_EQ(f, own) << i << " " << alive;
+          EXPECT_LE(m, f) << i << " " << alive;
+          ++own_only;
         }
       }
     }
   }
-  EXPECT_GT(above, 1000);
-  EXPECT_GT(below, 1000);
-  EXPECT_GT(own_below, 100);
+  EXPECT_GT(exact, 1000);
+  EXPECT_GT(own_only, 1000);
 }
 
 TEST(LimitTasks, JacobiansMatchFiniteDifferencesOnTheManifold) {

@@ -60,9 +60,10 @@ class LimitTasks {
   /// The smallest g = F − iso over joint j's rows (own, and conditioned when its parent is
   /// solved too) at `poses`: the joint is valid when it is ≥ 0.
   [[nodiscard]] double margin(std::span<const limits::JointPose> poses, std::size_t j) const;
-  /// margin(poses, j) where it is ≥ `floor`; below, some value < floor (≤ the margin): when the
-  /// own limit alone is below `floor`, its g, without evaluating the conditioned limit.
-  [[nodiscard]] double margin(std::span<const limits::JointPose> poses, std::size_t j, double floor) const;
+  /// For a test g + iso ≥ `alive` on the margin g: margin(poses, j) when the own limit's g passes
+  /// that test; otherwise the own limit's g, without evaluating the conditioned one (it is ≥ the
+  /// margin, and fails the test as the margin does). So the test decides the same either way.
+  [[nodiscard]] double margin(std::span<const limits::JointPose> poses, std::size_t j, double alive) const;
   /// margin(poses, j) ≥ 0, evaluating the conditioned limit only when the own limit holds.
   [[nodiscard]] bool valid(std::span<const limits::JointPose> poses, std::size_t j) const;
   /// Every joint valid.
