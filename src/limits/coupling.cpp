@@ -111,16 +111,15 @@ void check_pose(const JointPose& p, int dof, const std::string& joint) {
 }
 
 // The parent's point in the lattice's coordinates, the one rule of blend, at and keyframe_at:
-// for 3 DOF the vector part of its canonical quaternion (in `canonical`, which blend's gradients
-// use), normalised once (JointPose::point normalises twice, which can change the last bits of a
-// rotation off unit length by rounding); else its angles.
-Eigen::Vector3d lattice_point(const JointPose& parent, int parent_dof, Eigen::Quaterniond& canonical) {
-  if (parent_dof == 3) {
-    canonical = rotation::detail::canonicalize_inline(parent.rotation);
-    return canonical.vec();
-  }
-  canonical = Eigen::Quaterniond::Identity();
-  return parent.point();
+// for 3 DOF the vector part of its canonical quaternion (given in *canonical when asked for:
+// blend's gradients use it), normalised once (JointPose::point normalises twice, which can change
+// the last bits of a rotation off unit length by rounding); else its angles (*canonical the
+// identity).
+Eigen::Vector3d lattice_point(const JointPose& parent, int parent_dof, Eigen::Quaterniond* canonical = nullptr) {
+  const Eigen::Quaterniond q =
+      parent_dof == 3 ? rotation::detail::canonicalize_inline(parent.rotation) : Eigen::Quaterniond::Identity();
+  if (canonical != nullptr) *canonical = q;
+  return parent_dof == 3 ? Eigen::Vector3d(q.vec()) : parent.point();
 }
 
 }  // namespace
@@ -311,8 +310,7 @@ Coupling Coupling::from_parts(std::string parent, int parent_dof, KeyframeLattic
 
 const Keyframe& Coupling::keyframe_at(const JointPose& parent) const {
   check_pose(parent, parent_dof_, parent_);
-  Eigen::Quaterniond canonical;
-  const Eigen::Vector3d x = lattice_point(parent, parent_dof_, canonical);
+  const Eigen::Vector3d x = lattice_point(parent, parent_dof_);
   std::int64_t index = 0, stride = 1;
   for (int a = 0; a < parent_dof_; ++a) {
     const double u = std::clamp((x[a] - lattice_.origin[a]) / lattice_.width, 0.0, lattice_.dims[a] - 1.0);
@@ -395,7 +393,7 @@ void Coupling::blend(const JointPose& parent, const JointPose& child, const Join
   check_pose(parent, parent_dof_, parent_);
   check_pose(child, child_dof(), this->child());
   Eigen::Quaterniond qc;
-  const Eigen::Vector3d x = lattice_point(parent, parent_dof_, qc);
+  const Eigen::Vector3d x = lattice_point(parent, parent_dof_, &qc);
   if (!x.allFinite()) throw InvalidInputError("coupling: non-finite pose of joint '" + parent_ + "'");
   // The parent's own field lookup starts first: its cache misses then overlap the weights'
   // arithmetic and the keyframes' lookups.
@@ -524,8 +522,7 @@ void Coupling::check_limits(const JointLimit* own, const JointLimit* parent_limi
 
 ConditionedLimit Coupling::at(const JointPose& parent) const {
   check_pose(parent, parent_dof_, parent_);
-  Eigen::Quaterniond canonical;
-  const Eigen::Vector3d x = lattice_point(parent, parent_dof_, canonical);
+  const Eigen::Vector3d x = lattice_point(parent, parent_dof_);
   if (!x.allFinite()) throw InvalidInputError("coupling: non-finite pose of joint '" + parent_ + "'");
   const Corners c = corners<false>(x);
   ConditionedLimit out;
