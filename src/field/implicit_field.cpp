@@ -77,15 +77,26 @@ void ImplicitField<D>::build_index() {
   for (int a = 0; a < D; ++a) volume *= std::max(hi_[a] - lo_[a], 1e-300);
   const double h_budget = std::pow(volume / (kCellsPerPrimitive * static_cast<double>(primitives_.size())), 1.0 / D);
   double h = std::max(0.5 * rmin, h_budget);
-  for (int iter = 0; iter < 64; ++iter) {
+  bool fits = false;
+  for (int iter = 0; iter < 64 && !fits; ++iter) {
     double cells = 1.0;
     for (int a = 0; a < D; ++a) cells *= std::ceil((hi_[a] - lo_[a]) / h) + 1.0;
     double entries = 0.0;
     for (const Primitive& p : primitives_) {
       entries += std::pow(2.0 * std::sqrt(p.r2) / h + 2.0, D);
     }
-    if (cells <= kMaxCells && entries <= kMaxEntries) break;
-    h *= 1.25;
+    fits = cells <= kMaxCells && entries <= kMaxEntries;
+    if (!fits) h *= 1.25;
+  }
+  // Unmet after 64 growths (h × 1.25⁶⁴ ≈ 1.6 · 10⁶): voxels spread over a range far wider than
+  // their sizes (a centre far outside the others, from a damaged file), or too many primitives
+  // for the entry budget. Refused here, before the grid's size is cast or allocated.
+  if (!fits) {
+    std::ostringstream m;
+    m << "implicit field: its " << primitives_.size() << " voxels span";
+    for (int a = 0; a < D; ++a) m << (a == 0 ? " [" : ", [") << lo_[a] << ", " << hi_[a] << "]";
+    m << ", too wide a range for their sizes (smallest support radius " << rmin << ") or too many for the grid index";
+    throw InvalidInputError(m.str());
   }
   h_ = h;
   inv_h_ = 1.0 / h;

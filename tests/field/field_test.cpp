@@ -143,6 +143,19 @@ TEST(FieldIndex, ZeroOutsideSupportAndNonFiniteQueries) {
   }
 }
 
+// Voxels spread far wider than their sizes (a centre far off, as in a damaged model file) are
+// refused with an error before the grid index is sized, not cast into an overflowing grid. A
+// spread the index's growth can still absorb is built.
+TEST(FieldIndex, RefusesVoxelsSpreadFarWiderThanTheirSizes) {
+  std::vector<Voxel<3>> v{{Eigen::Vector3d(0.0, 0.0, 0.0), 0.5, 0}, {Eigen::Vector3d(0.2, 0.1, 0.0), 0.5, 0}};
+  v.push_back({Eigen::Vector3d(0.0, 0.0, 7.7e82), 0.5, 0});
+  EXPECT_THROW(Field3(v, FieldParams{}), jl::InvalidInputError);
+  v.back().center.z() = 1e4;
+  const Field3 wide(v, FieldParams{});
+  EXPECT_GT(wide.value(Eigen::Vector3d(0.0, 0.0, 0.0)), wide.params().iso);
+  EXPECT_GT(wide.value(Eigen::Vector3d(0.0, 0.0, 1e4)), wide.params().iso);
+}
+
 template <int D>
 void check_known_region(double min_inside, std::uint64_t seed) {
   const double r = 0.5;
