@@ -220,6 +220,39 @@ void BM_ProjectTableUniformModelFile(benchmark::State& state) {
   if (const jl::limits::JointLimitModel* model = model_file(state)) project_table_all(state, *model);
 }
 
+// One solver step of the projection's refinement alone (solver::priority_step with the
+// projection's settings), on the problems it meets: the levels at each projected pose of the
+// issue's 10,000 uniform poses (the synthetic model; the limits, then the pull towards the
+// input, solver::linearise_projection), about 9,500 problems on the limits' boundaries. Time per
+// step; `active_rows`: the inequality rows held per step (each one more clamping pass).
+void BM_PriorityStepProjection(benchmark::State& state) {
+  static const std::vector<std::vector<jl::solver::Task>> problems = [] {
+    const jl::solver::Projector proj(synthetic_model(), {"shoulder", "elbow"});
+    std::vector<std::vector<jl::solver::Task>> out;
+    for (const auto& pose : uniform_poses()) {
+      const jl::solver::FrameProjection r = proj.project(pose);
+      if (r.was_valid || !r.made_valid) continue;
+      jl::solver::linearise_projection(proj.tasks(), r.poses, pose, out.emplace_back());
+    }
+    return out;
+  }();
+  const jl::solver::SolverParams params = jl::solver::ProjectionParams::default_solver();
+  const int n = problems.empty() ? 0 : static_cast<int>(problems.front().back().jacobian.cols());
+  std::int64_t held = 0;
+  for (auto _ : state) {
+    held = 0;
+    for (const auto& levels : problems) {
+      const jl::solver::StepResult step = jl::solver::priority_step(levels, n, params);
+      benchmark::DoNotOptimize(step.delta.data());
+      for (std::size_t l = 0; l + 1 < step.levels.size(); ++l) held += step.levels[l].active_rows;
+    }
+  }
+  const auto steps = static_cast<double>(problems.size());
+  state.counters["problems"] = steps;
+  state.counters["active_rows"] = steps > 0 ? static_cast<double>(held) / steps : 0.0;
+  state.counters["per_step"] = benchmark::Counter(steps * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+}
+
 }  // namespace
 
 BENCHMARK(BM_ProjectUniformSynthetic)->Unit(benchmark::kMillisecond)->Iterations(2);
@@ -232,3 +265,4 @@ BENCHMARK(BM_ProjectUniformModelFile)->ArgName("seeds")->Arg(4)->Arg(2)->Arg(1)-
 BENCHMARK(BM_ProjectNearSynthetic)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectTableUniformSynthetic)->Unit(benchmark::kMillisecond)->Iterations(2);
 BENCHMARK(BM_ProjectTableUniformModelFile)->Unit(benchmark::kMillisecond)->Iterations(2);
+BENCHMARK(BM_PriorityStepProjection)->Unit(benchmark::kMillisecond);

@@ -94,6 +94,39 @@ void check_pose(const JointPose& p, int dof, const std::string& joint) {
 
 }  // namespace
 
+void linearise_projection(const LimitTasks& tasks, std::span<const JointPose> poses, std::span<const JointPose> input,
+                          std::vector<Task>& levels) {
+  const int n = tasks.dof();
+  tasks.linearise(poses, levels);  // checks `poses`
+  if (input.size() != poses.size()) {
+    throw InvalidInputError("projection levels: " + std::to_string(input.size()) + " input poses for " + std::to_string(poses.size()) + " joints");
+  }
+  for (std::size_t j = 0; j < input.size(); ++j) {
+    if (input[j].dof != tasks.joint_dof(j)) {
+      throw InvalidInputError("projection levels: the input pose of joint '" + tasks.joints()[j] + "' has " +
+                              std::to_string(input[j].dof) + " DOF, the joint " + std::to_string(tasks.joint_dof(j)));
+    }
+  }
+  levels.resize(static_cast<std::size_t>(tasks.levels()) + 1);
+  Task& data = levels.back();
+  data.name = "distance to the input";
+  data.kind = TaskKind::kEquality;
+  data.jacobian.setZero(n, n);
+  data.error.resize(n);
+  for (std::size_t j = 0; j < poses.size(); ++j) {
+    const int o = tasks.offset(j);
+    const int d = tasks.joint_dof(j);
+    if (d == 3) {
+      const Eigen::Vector3d phi = rotation::log(input[j].rotation.conjugate() * poses[j].rotation);
+      data.jacobian.block<3, 3>(o, o) = right_jacobian_inverse(phi);
+      data.error.segment<3>(o) = -phi;
+    } else {
+      data.jacobian.block(o, o, d, d).setIdentity();
+      for (int k = 0; k < d; ++k) data.error[o + k] = wrap_angle(input[j].angles[k] - poses[j].angles[k]);
+    }
+  }
+}
+
 struct Projector::Impl {
   ProjectionParams params;
   LimitTasks tasks;
@@ -260,30 +293,6 @@ struct Projector::Impl {
     return std::isfinite(best);
   }
 
-  // The levels at `poses`: the limits, then the data term pulling every joint towards `input`.
-  void linearise(const std::vector<JointPose>& poses, std::span<const JointPose> input, std::vector<Task>& levels) const {
-    const int n = tasks.dof();
-    tasks.linearise(poses, levels);
-    levels.resize(static_cast<std::size_t>(tasks.levels()) + 1);
-    Task& data = levels.back();
-    data.name = "distance to the input";
-    data.kind = TaskKind::kEquality;
-    data.jacobian.setZero(n, n);
-    data.error.resize(n);
-    for (std::size_t j = 0; j < poses.size(); ++j) {
-      const int o = tasks.offset(j);
-      const int d = tasks.joint_dof(j);
-      if (d == 3) {
-        const Eigen::Vector3d phi = rotation::log(input[j].rotation.conjugate() * poses[j].rotation);
-        data.jacobian.block<3, 3>(o, o) = right_jacobian_inverse(phi);
-        data.error.segment<3>(o) = -phi;
-      } else {
-        data.jacobian.block(o, o, d, d).setIdentity();
-        for (int k = 0; k < d; ++k) data.error[o + k] = wrap_angle(input[j].angles[k] - poses[j].angles[k]);
-      }
-    }
-  }
-
   // The task-priority refinement from a valid seed, pulled towards `input`.
   //
   // Globalisation: the fields' boundaries are curved on the scale of a step, so a linearised
@@ -377,7 +386,7 @@ struct Projector::Impl {
     double scale = 1.0;
     bool linearised = false;  // levels hold the linearisation at poses
     for (int it = 0; it < sp.max_iterations; ++it) {
-      linearise(poses, input, levels);
+      linearise_projection(tasks, poses, input, levels);
       linearised = true;
       // Slopes of the joints' rows at the current iterate.
       for (std::size_t l = 0; l + 1 < levels.size(); ++l) {

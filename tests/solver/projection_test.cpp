@@ -163,6 +163,56 @@ TEST(LimitTasks, RightJacobianInverseMatchesFiniteDifferencesOfTheLog) {
   EXPECT_NEAR((jl::solver::right_jacobian_inverse(Eigen::Vector3d::Zero()) - Eigen::Matrix3d::Identity()).norm(), 0.0, 1e-15);
 }
 
+// The refinement's levels (solver::linearise_projection): the limit levels as LimitTasks gives
+// them, then a data level whose Jacobian is the first-order change of the residual r(θ) =
+// (log(q_in⁻¹ q), wrapped angle differences) under the joints' increments (finite differences on
+// the manifold), with error −r, so that J Δθ = e asks for r(θ ⊕ Δθ) = 0 to first order.
+TEST(Projection, TheRefinementsDataLevelIsTheLinearisedResidualToTheInput) {
+  const jl::solver::LimitTasks tasks(arm_model(), kArm);
+  std::mt19937_64 rng(17);
+  auto residual = [&](const std::vector<JointPose>& p, const std::vector<JointPose>& in) {
+    Eigen::VectorXd r(tasks.dof());
+    r.head<3>() = jl::rotation::log(in[0].rotation.conjugate() * p[0].rotation);
+    for (int k = 0; k < 2; ++k) r[3 + k] = jl::rotation::wrap_angle(p[1].angles[k] - in[1].angles[k]);
+    return r;
+  };
+  for (int i = 0; i < 50; ++i) {
+    const std::vector<JointPose> poses = random_arm(rng);
+    std::vector<JointPose> input = random_arm(rng);
+    // Within a quarter turn of the pose (the log's cut at π; angle differences away from ±π).
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    input[0].rotation = jl::rotation::plus(poses[0].rotation, 0.4 * Eigen::Vector3d(u(rng), u(rng), u(rng)));
+    input[1].angles.head<2>() = poses[1].angles.head<2>() + 1.5 * Eigen::Vector2d(u(rng), u(rng));
+    std::vector<jl::solver::Task> levels, limits;
+    jl::solver::linearise_projection(tasks, poses, input, levels);
+    tasks.linearise(poses, limits);
+    ASSERT_EQ(levels.size(), static_cast<std::size_t>(tasks.levels()) + 1);
+    for (int l = 0; l < tasks.levels(); ++l) {
+      EXPECT_EQ(levels[static_cast<std::size_t>(l)].jacobian, limits[static_cast<std::size_t>(l)].jacobian);
+      EXPECT_EQ(levels[static_cast<std::size_t>(l)].error, limits[static_cast<std::size_t>(l)].error);
+    }
+    const jl::solver::Task& data = levels.back();
+    EXPECT_EQ(data.kind, jl::solver::TaskKind::kEquality);
+    const Eigen::VectorXd r = residual(poses, input);
+    EXPECT_NEAR((data.error + r).norm(), 0.0, 1e-12) << i;
+    for (int c = 0; c < tasks.dof(); ++c) {
+      const double h = 1e-6;
+      Eigen::VectorXd d = Eigen::VectorXd::Zero(tasks.dof());
+      d[c] = h;
+      std::vector<JointPose> up = poses, down = poses;
+      tasks.apply(up, d);
+      tasks.apply(down, -d);
+      const Eigen::VectorXd fd = (residual(up, input) - residual(down, input)) / (2 * h);
+      EXPECT_NEAR((data.jacobian.col(c) - fd).norm(), 0.0, 1e-5) << i << " column " << c;
+    }
+  }
+  // Mismatched input: an error, not an out-of-range read.
+  const std::vector<JointPose> poses = random_arm(rng);
+  std::vector<jl::solver::Task> levels;
+  EXPECT_THROW(jl::solver::linearise_projection(tasks, poses, std::vector<JointPose>{poses[0]}, levels), jl::InvalidInputError);
+  EXPECT_THROW(jl::solver::linearise_projection(tasks, poses, std::vector<JointPose>{poses[0], poses[0]}, levels), jl::InvalidInputError);
+}
+
 TEST(Projection, ValidPosesComeBackUnchangedBitForBit) {
   const jl::solver::Projector proj(arm_model(), kArm);
   const jl::synthetic::SyntheticArm arm;

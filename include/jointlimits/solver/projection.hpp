@@ -121,6 +121,15 @@ class Projector {
   std::unique_ptr<Impl> impl_;
 };
 
+/// The levels of one refinement step at `poses`, as Projector's refinement hands them to the
+/// solver: the limit levels of `tasks` (LimitTasks::linearise), then an equality level of
+/// tasks.dof() rows pulling every joint towards `input` (log(input⁻¹ pose) with the right Jacobian
+/// inverse for 3 DOF, the angle differences wrapped to [−π, π] for angles). Both spans hold one
+/// pose per joint of `tasks`. For benchmarks and tests of the step alone.
+/// @throws InvalidInputError if a span's size or a pose's DOF does not match the joints.
+void linearise_projection(const LimitTasks& tasks, std::span<const limits::JointPose> poses, std::span<const limits::JointPose> input,
+                          std::vector<Task>& levels);
+
 /// Per-frame results of projecting a table.
 struct TableProjection {
   io::PoseTable table;  ///< the input's columns and frame numbers, projected poses
