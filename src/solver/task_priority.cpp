@@ -633,8 +633,13 @@ PriorityPass<Max> priority_pass(const Compressed& c, int n, const SolverParams& 
     rep.active_rows = levels[i]->kind == TaskKind::kEquality ? c.rows[i] : static_cast<int>(rows.jacobian.rows());
     if (rows.jacobian.rows() > 0) {
       if (basis.cols() > 0) {
-        const Mat b = identity ? rows.jacobian : Mat(mul<Max>(rows.jacobian, basis));
-        const Vec r = moved ? Vec(rows.target - mul<Max>(rows.jacobian, delta)) : rows.target;
+        // J N and e − J Δθ; with N = I and Δθ = 0 the rows themselves (no copies).
+        Mat projected;
+        if (!identity) projected = mul<Max>(rows.jacobian, basis);
+        const Mat& b = identity ? rows.jacobian : projected;
+        Vec remaining;
+        if (moved) remaining = rows.target - mul<Max>(rows.jacobian, delta);
+        const Vec& r = moved ? remaining : rows.target;
         Vec x;
         double l2 = 0.0;
         if (i + 1 == levels.size() && cholesky_lowest<Max>(b, r, p, x, l2, out.gram)) {
