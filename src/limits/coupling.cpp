@@ -111,10 +111,9 @@ void check_pose(const JointPose& p, int dof, const std::string& joint) {
 }
 
 // The parent's point in the lattice's coordinates, the one rule of blend, at and keyframe_at:
-// for 3 DOF the vector part of its canonical quaternion (given in *canonical when asked for:
-// blend's gradients use it), normalised once (JointPose::point normalises twice, which can change
-// the last bits of a rotation off unit length by rounding); else its angles (*canonical the
-// identity).
+// JointPose::point (for 3 DOF the vector part of its canonical quaternion, normalised once), with
+// that canonical quaternion in *canonical when asked for (blend's gradients use it; the identity
+// for angles), so that blend canonicalises once.
 Eigen::Vector3d lattice_point(const JointPose& parent, int parent_dof, Eigen::Quaterniond* canonical = nullptr) {
   const Eigen::Quaterniond q =
       parent_dof == 3 ? rotation::detail::canonicalize_inline(parent.rotation) : Eigen::Quaterniond::Identity();

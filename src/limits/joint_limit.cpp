@@ -136,7 +136,7 @@ JointEvaluation JointLimit::evaluate_angles(const Eigen::Ref<const Eigen::Vector
 }
 
 Eigen::Vector3d JointPose::point() const {
-  if (dof == 3) return rotation::embed(rotation::detail::canonicalize_inline(rotation));
+  if (dof == 3) return rotation::detail::canonicalize_inline(rotation).vec();  // embed(rotation), normalised once
   Eigen::Vector3d p = Eigen::Vector3d::Zero();
   p.head(std::clamp(dof, 0, 2)) = angles.head(std::clamp(dof, 0, 2));
   return p;

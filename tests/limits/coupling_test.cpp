@@ -366,7 +366,8 @@ TEST(Coupling, ConditionedLimitAtAParentPoseEqualsTheCoupledValueBitForBit) {
     const auto p = arm.sample_valid(rng);
     // Valid shoulders (inside the lattice, often between keyframes) and random ones (clamped);
     // every other one off unit length by rounding, as a search's interpolated poses are (a
-    // quaternion normalised twice can differ in its last bits from one normalised once).
+    // quaternion normalised twice can differ in its last bits from one normalised once; the
+    // coupling's rules must agree on how often).
     Eigen::Quaterniond q = i % 4 ? p.shoulder : jl::testing::random_rotation(rng);
     if (i % 2) q = q.slerp(0.37, jl::testing::random_rotation(rng).slerp(0.99, q));
     const JointPose s = JointPose::of_rotation(q);

@@ -81,6 +81,27 @@ TEST(JointLimit, QuaternionFieldIsSignInvariantAndHasTheTangentGradient) {
   EXPECT_GT(checked, 200);
 }
 
+// A pose's field point is the embedding of its rotation, bit for bit, also for rotations off
+// unit length by rounding (a search's interpolated poses): one normalisation, not two (a
+// quaternion normalised twice can differ in its last bits). Learning, checks and the
+// coupling's lattice all read points this way.
+TEST(JointPose, PointIsTheEmbeddingOfItsRotationBitForBit) {
+  std::mt19937_64 rng(31);
+  int off_unit = 0;
+  for (int i = 0; i < 2000; ++i) {
+    Eigen::Quaterniond q = jl::testing::random_rotation(rng).slerp(0.37, jl::testing::random_rotation(rng));
+    if (i % 2) q.coeffs() *= 1.0 + 1e-9 * static_cast<double>(i % 7);  // visibly off unit length
+    off_unit += q.norm() != 1.0 ? 1 : 0;
+    const jl::limits::JointPose p = jl::limits::JointPose::of_rotation(q);
+    const Eigen::Vector3d e = jl::rotation::embed(q);
+    EXPECT_EQ(p.point(), e) << i;
+    const jl::limits::JointPose minus = jl::limits::JointPose::of_rotation(Eigen::Quaterniond(-q.coeffs()));
+    EXPECT_EQ(minus.point(), jl::rotation::embed(Eigen::Quaterniond(-q.coeffs()))) << i;
+  }
+  EXPECT_GT(off_unit, 1000);
+  EXPECT_EQ(jl::limits::JointPose::of_angles(0.5, -2.0).point(), Eigen::Vector3d(0.5, -2.0, 0.0));
+}
+
 TEST(JointLimit, HostileQuaternions) {
   const auto& shoulder = arm_model().at("shoulder");
   EXPECT_TRUE(shoulder.evaluate(Eigen::Quaterniond::Identity()).valid);  // neutral pose

@@ -61,7 +61,8 @@ struct JointPose {
   [[nodiscard]] static JointPose of_angle(double a1) { return {1, Eigen::Quaterniond::Identity(), {a1, 0.0}}; }
   [[nodiscard]] static JointPose of_angles(double a1, double a2) { return {2, Eigen::Quaterniond::Identity(), {a1, a2}}; }
   /// The point of the pose in the joint's field coordinates: the (qx, qy, qz) embedding of the
-  /// canonical rotation for 3 DOF, the angles (zero-padded) otherwise.
+  /// canonical rotation for 3 DOF (rotation::embed, the same bits: normalised once), the angles
+  /// (zero-padded) otherwise.
   [[nodiscard]] Eigen::Vector3d point() const;
 };
 
