@@ -221,10 +221,12 @@ void BM_ProjectTableUniformModelFile(benchmark::State& state) {
 }
 
 // One solver step of the projection's refinement alone (solver::priority_step with the
-// projection's settings), on the problems it meets: the levels at each projected pose of the
-// issue's 10,000 uniform poses (the synthetic model; the limits, then the pull towards the
-// input, solver::linearise_projection), about 9,500 problems on the limits' boundaries. Time per
-// step; `active_rows`: the inequality rows held per step (each one more clamping pass).
+// projection's settings), on problems like the ones it meets: the levels at each projected pose
+// of the 10,000 uniform poses (the synthetic model; the limits, then the pull towards the
+// input, solver::linearise_projection), about 9,500 problems on the limits' boundaries. They are
+// the refinement's last linearisations, not its earlier iterates' nor the pull-backs' (which
+// have no data level). Time per step; `active_rows`: the inequality rows held at the end of a
+// step (the clamping passes, which only ever add a row, are one more).
 void BM_PriorityStepProjection(benchmark::State& state) {
   static const std::vector<std::vector<jl::solver::Task>> problems = [] {
     const jl::solver::Projector proj(synthetic_model(), {"shoulder", "elbow"});
@@ -232,7 +234,9 @@ void BM_PriorityStepProjection(benchmark::State& state) {
     for (const auto& pose : uniform_poses()) {
       const jl::solver::FrameProjection r = proj.project(pose);
       if (r.was_valid || !r.made_valid) continue;
-      jl::solver::linearise_projection(proj.tasks(), r.poses, pose, out.emplace_back());
+      std::vector<jl::limits::JointPose> input = pose;
+      input[0].rotation.normalize();  // as Projector::project does
+      jl::solver::linearise_projection(proj.tasks(), r.poses, input, out.emplace_back());
     }
     return out;
   }();

@@ -97,9 +97,11 @@ void check_pose(const JointPose& p, int dof, const std::string& joint) {
 void linearise_projection(const LimitTasks& tasks, std::span<const JointPose> poses, std::span<const JointPose> input,
                           std::vector<Task>& levels) {
   const int n = tasks.dof();
-  tasks.linearise(poses, levels);  // checks `poses`
-  if (input.size() != poses.size()) {
-    throw InvalidInputError("projection levels: " + std::to_string(input.size()) + " input poses for " + std::to_string(poses.size()) + " joints");
+  // The input first, so that `levels` is left as it was when it is refused; `poses` is checked by
+  // LimitTasks::linearise.
+  if (input.size() != tasks.joints().size()) {
+    throw InvalidInputError("projection levels: " + std::to_string(input.size()) + " input poses for " +
+                            std::to_string(tasks.joints().size()) + " joints");
   }
   for (std::size_t j = 0; j < input.size(); ++j) {
     if (input[j].dof != tasks.joint_dof(j)) {
@@ -107,6 +109,7 @@ void linearise_projection(const LimitTasks& tasks, std::span<const JointPose> po
                               std::to_string(input[j].dof) + " DOF, the joint " + std::to_string(tasks.joint_dof(j)));
     }
   }
+  tasks.linearise(poses, levels);
   levels.resize(static_cast<std::size_t>(tasks.levels()) + 1);
   Task& data = levels.back();
   data.name = "distance to the input";

@@ -635,10 +635,10 @@ PriorityPass<Max> priority_pass(const Compressed& c, int n, const SolverParams& 
       if (basis.cols() > 0) {
         // J N and e − J Δθ; with N = I and Δθ = 0 the rows themselves (no copies).
         Mat projected;
-        if (!identity) projected = mul<Max>(rows.jacobian, basis);
+        if (!identity) projected.noalias() = mul<Max>(rows.jacobian, basis);
         const Mat& b = identity ? rows.jacobian : projected;
         Vec remaining;
-        if (moved) remaining = rows.target - mul<Max>(rows.jacobian, delta);
+        if (moved) remaining.noalias() = rows.target - mul<Max>(rows.jacobian, delta);
         const Vec& r = moved ? remaining : rows.target;
         Vec x;
         double l2 = 0.0;

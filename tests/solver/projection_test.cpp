@@ -206,11 +206,18 @@ TEST(Projection, TheRefinementsDataLevelIsTheLinearisedResidualToTheInput) {
       EXPECT_NEAR((data.jacobian.col(c) - fd).norm(), 0.0, 1e-5) << i << " column " << c;
     }
   }
-  // Mismatched input: an error, not an out-of-range read.
+  // Mismatched input: an error, not an out-of-range read, and the levels left as they were.
   const std::vector<JointPose> poses = random_arm(rng);
   std::vector<jl::solver::Task> levels;
+  jl::solver::linearise_projection(tasks, poses, random_arm(rng), levels);
+  const std::vector<jl::solver::Task> before = levels;
   EXPECT_THROW(jl::solver::linearise_projection(tasks, poses, std::vector<JointPose>{poses[0]}, levels), jl::InvalidInputError);
   EXPECT_THROW(jl::solver::linearise_projection(tasks, poses, std::vector<JointPose>{poses[0], poses[0]}, levels), jl::InvalidInputError);
+  ASSERT_EQ(levels.size(), before.size());
+  for (std::size_t l = 0; l < levels.size(); ++l) {
+    EXPECT_EQ(levels[l].jacobian, before[l].jacobian);
+    EXPECT_EQ(levels[l].error, before[l].error);
+  }
 }
 
 TEST(Projection, ValidPosesComeBackUnchangedBitForBit) {

@@ -125,8 +125,10 @@ class Projector {
 /// solver: the limit levels of `tasks` (LimitTasks::linearise), then an equality level of
 /// tasks.dof() rows pulling every joint towards `input` (log(input⁻¹ pose) with the right Jacobian
 /// inverse for 3 DOF, the angle differences wrapped to [−π, π] for angles). Both spans hold one
-/// pose per joint of `tasks`. For benchmarks and tests of the step alone.
-/// @throws InvalidInputError if a span's size or a pose's DOF does not match the joints.
+/// pose per joint of `tasks`. (Projector normalises the input's rotations first; pass unit
+/// rotations for the same bits.) For benchmarks and tests of the step alone.
+/// @throws InvalidInputError if a span's size or a pose's DOF does not match the joints (`levels`
+///         is left as it was when the input is refused).
 void linearise_projection(const LimitTasks& tasks, std::span<const limits::JointPose> poses, std::span<const limits::JointPose> input,
                           std::vector<Task>& levels);
 
