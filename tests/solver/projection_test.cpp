@@ -179,7 +179,8 @@ TEST(Projection, TheRefinementsDataLevelIsTheLinearisedResidualToTheInput) {
   for (int i = 0; i < 50; ++i) {
     const std::vector<JointPose> poses = random_arm(rng);
     std::vector<JointPose> input = random_arm(rng);
-    // Within a quarter turn of the pose (the log's cut at π; angle differences away from ±π).
+    // The input near the pose: the rotation within 0.7 rad (away from the log's cut at π), each
+    // angle within 1.5 rad (its difference away from the wrap at ±π).
     std::uniform_real_distribution<double> u(-1.0, 1.0);
     input[0].rotation = jl::rotation::plus(poses[0].rotation, 0.4 * Eigen::Vector3d(u(rng), u(rng), u(rng)));
     input[1].angles.head<2>() = poses[1].angles.head<2>() + 1.5 * Eigen::Vector2d(u(rng), u(rng));
