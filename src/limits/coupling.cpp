@@ -110,17 +110,6 @@ void check_pose(const JointPose& p, int dof, const std::string& joint) {
   }
 }
 
-// The parent's point in the lattice's coordinates, the one rule of blend, at and keyframe_at:
-// JointPose::point (for 3 DOF the vector part of its canonical quaternion, normalised once), with
-// that canonical quaternion in *canonical when asked for (blend's gradients use it; the identity
-// for angles), so that blend canonicalises once.
-Eigen::Vector3d lattice_point(const JointPose& parent, int parent_dof, Eigen::Quaterniond* canonical = nullptr) {
-  const Eigen::Quaterniond q =
-      parent_dof == 3 ? rotation::detail::canonicalize_inline(parent.rotation) : Eigen::Quaterniond::Identity();
-  if (canonical != nullptr) *canonical = q;
-  return parent_dof == 3 ? Eigen::Vector3d(q.vec()) : parent.point();
-}
-
 }  // namespace
 
 Coupling Coupling::learn(const JointLimit& parent, const JointLimit& child, std::span<const JointPose> parents,
@@ -309,7 +298,7 @@ Coupling Coupling::from_parts(std::string parent, int parent_dof, KeyframeLattic
 
 const Keyframe& Coupling::keyframe_at(const JointPose& parent) const {
   check_pose(parent, parent_dof_, parent_);
-  const Eigen::Vector3d x = lattice_point(parent, parent_dof_);
+  const Eigen::Vector3d x = parent.point();
   std::int64_t index = 0, stride = 1;
   for (int a = 0; a < parent_dof_; ++a) {
     const double u = std::clamp((x[a] - lattice_.origin[a]) / lattice_.width, 0.0, lattice_.dims[a] - 1.0);
@@ -391,8 +380,12 @@ void Coupling::blend(const JointPose& parent, const JointPose& child, const Join
                      CoupledEvaluation& out) const {
   check_pose(parent, parent_dof_, parent_);
   check_pose(child, child_dof(), this->child());
-  Eigen::Quaterniond qc;
-  const Eigen::Vector3d x = lattice_point(parent, parent_dof_, &qc);
+  // The lattice point is parent.point() (for 3 DOF the vector part of the canonical quaternion,
+  // normalised once, as at() and keyframe_at() take it); the quaternion itself is kept for the
+  // gradients, so that it is canonicalised once.
+  const Eigen::Quaterniond qc =
+      parent_dof_ == 3 ? rotation::detail::canonicalize_inline(parent.rotation) : Eigen::Quaterniond::Identity();
+  const Eigen::Vector3d x = parent_dof_ == 3 ? Eigen::Vector3d(qc.vec()) : parent.point();
   if (!x.allFinite()) throw InvalidInputError("coupling: non-finite pose of joint '" + parent_ + "'");
   // The parent's own field lookup starts first: its cache misses then overlap the weights'
   // arithmetic and the keyframes' lookups.
@@ -521,7 +514,7 @@ void Coupling::check_limits(const JointLimit* own, const JointLimit* parent_limi
 
 ConditionedLimit Coupling::at(const JointPose& parent) const {
   check_pose(parent, parent_dof_, parent_);
-  const Eigen::Vector3d x = lattice_point(parent, parent_dof_);
+  const Eigen::Vector3d x = parent.point();
   if (!x.allFinite()) throw InvalidInputError("coupling: non-finite pose of joint '" + parent_ + "'");
   const Corners c = corners<false>(x);
   ConditionedLimit out;
